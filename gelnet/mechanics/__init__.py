@@ -1,0 +1,3 @@
+"""gelnet.mechanics (in progress)."""
+
+__all__: list[str] = []

@@ -1,0 +1,3 @@
+"""gelnet.sim (in progress)."""
+
+__all__: list[str] = []

@@ -1,0 +1,244 @@
+"""Candidate-pair kernels for contact search: a numba cell list and an O(N^2) reference.
+
+Both take fractional coordinates and the box matrix and return every pair i < j
+whose minimum-image centre distance is <= ``rcut`` (the largest possible contact
+range); the caller then applies the per-pair surface-gap test in float64.
+
+The cell list works in fractional space: along axis k it uses
+``n_k = floor(w_k / rcut)`` cells, where ``w_k`` is the perpendicular width of the
+box, so each cell is at least ``rcut`` thick and the 27 neighbouring cells hold
+every candidate, for any tilt. Non-periodic axes use the bounding range of the
+data and no wrap.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+_NUMBA_KERNELS = None
+
+
+def _kernels():
+    """Compile (once, lazily, cached on disk) and return the numba kernels."""
+    global _NUMBA_KERNELS
+    if _NUMBA_KERNELS is not None:
+        return _NUMBA_KERNELS
+    import numba as nb
+
+    @nb.njit(cache=True, nogil=True)
+    def _minimg(d, periodic):
+        for k in range(3):
+            if periodic[k]:
+                d[k] -= np.rint(d[k])
+
+    @nb.njit(cache=True, parallel=True, nogil=True)
+    def cell_pairs(s, matrix, periodic, ncell, lo, span, rcut, radii, delta):
+        n = s.shape[0]
+        cell_of = np.empty(n, dtype=np.int64)
+        n0, n1, n2 = ncell[0], ncell[1], ncell[2]
+        ntot = n0 * n1 * n2
+        # cell coordinates per particle
+        cidx = np.empty((n, 3), dtype=np.int64)
+        for p in nb.prange(n):
+            for k in range(3):
+                u = (s[p, k] - lo[k]) / span[k]
+                if periodic[k]:
+                    u -= np.floor(u)
+                c = np.int64(u * ncell[k])
+                if c < 0:
+                    c = 0
+                if c >= ncell[k]:
+                    c = ncell[k] - 1
+                cidx[p, k] = c
+            cell_of[p] = (cidx[p, 0] * n1 + cidx[p, 1]) * n2 + cidx[p, 2]
+        # counting sort of particles by cell
+        counts = np.zeros(ntot + 1, dtype=np.int64)
+        for p in range(n):
+            counts[cell_of[p] + 1] += 1
+        for c in range(ntot):
+            counts[c + 1] += counts[c]
+        start = counts.copy()
+        order = np.empty(n, dtype=np.int64)
+        fill = counts[:-1].copy()
+        for p in range(n):
+            c = cell_of[p]
+            order[fill[c]] = p
+            fill[c] += 1
+        r2max = rcut * rcut
+        # neighbour cell offsets along each axis, deduplicated when an axis has < 3 cells
+        nper = np.zeros(n, dtype=np.int64)
+        for pass_ in range(2):
+            if pass_ == 1:
+                offs = np.zeros(n + 1, dtype=np.int64)
+                for p in range(n):
+                    offs[p + 1] = offs[p] + nper[p]
+                total = offs[n]
+                out_i = np.empty(total, dtype=np.int64)
+                out_j = np.empty(total, dtype=np.int64)
+                out_v = np.empty((total, 3), dtype=np.float64)
+                out_h = np.empty(total, dtype=np.float64)
+            for p in nb.prange(n):
+                cnt = 0
+                if pass_ == 1:
+                    pos = offs[p]
+                d = np.empty(3, dtype=np.float64)
+                seen = np.empty(27, dtype=np.int64)
+                nseen = 0
+                for a in range(-1, 2):
+                    ca = cidx[p, 0] + a
+                    if periodic[0]:
+                        ca = ca % n0
+                    elif ca < 0 or ca >= n0:
+                        continue
+                    for b in range(-1, 2):
+                        cb = cidx[p, 1] + b
+                        if periodic[1]:
+                            cb = cb % n1
+                        elif cb < 0 or cb >= n1:
+                            continue
+                        for e in range(-1, 2):
+                            ce = cidx[p, 2] + e
+                            if periodic[2]:
+                                ce = ce % n2
+                            elif ce < 0 or ce >= n2:
+                                continue
+                            c = (ca * n1 + cb) * n2 + ce
+                            dup = False
+                            for t in range(nseen):
+                                if seen[t] == c:
+                                    dup = True
+                                    break
+                            if dup:
+                                continue
+                            seen[nseen] = c
+                            nseen += 1
+                            for t in range(start[c], start[c + 1]):
+                                q = order[t]
+                                if q <= p:
+                                    continue
+                                for k in range(3):
+                                    d[k] = s[q, k] - s[p, k]
+                                _minimg(d, periodic)
+                                x = matrix[0, 0] * d[0] + matrix[0, 1] * d[1] + matrix[0, 2] * d[2]
+                                y = matrix[1, 1] * d[1] + matrix[1, 2] * d[2]
+                                z = matrix[2, 2] * d[2]
+                                r2 = x * x + y * y + z * z
+                                if r2 > r2max:
+                                    continue
+                                h = np.sqrt(r2) - radii[p] - radii[q]
+                                if h > delta:
+                                    continue
+                                if pass_ == 1:
+                                    out_i[pos] = p
+                                    out_j[pos] = q
+                                    out_v[pos, 0] = x
+                                    out_v[pos, 1] = y
+                                    out_v[pos, 2] = z
+                                    out_h[pos] = h
+                                    pos += 1
+                                cnt += 1
+                if pass_ == 0:
+                    nper[p] = cnt
+        return out_i, out_j, out_v, out_h
+
+    _NUMBA_KERNELS = {"cell_pairs": cell_pairs}
+    return _NUMBA_KERNELS
+
+
+def _fractional_setup(s, periodic):
+    """Lower corner and span of the fractional range covered by cells, per axis."""
+    lo = np.empty(3)
+    span = np.empty(3)
+    for k in range(3):
+        if periodic[k]:
+            lo[k], span[k] = -0.5, 1.0
+        else:
+            a, b = (float(s[:, k].min()), float(s[:, k].max())) if len(s) else (0.0, 1.0)
+            pad = max(1e-9, 1e-9 * abs(b - a))
+            lo[k], span[k] = a - pad, (b - a) + 2 * pad
+    return lo, span
+
+
+def cell_list_contacts(s, matrix, periodic, radii, delta, rcut):
+    """Contacts with h <= delta from a numba cell list. Returns i, j, vectors, h (unsorted within rows)."""
+    periodic = np.asarray(periodic, dtype=np.bool_)
+    lo, span = _fractional_setup(s, periodic)
+    # thickness of a fractional slab along k is span_k * w_k where w_k = 1/|row k of M^{-1}|
+    inv = np.linalg.inv(matrix)
+    widths = 1.0 / np.linalg.norm(inv, axis=1)
+    ncell = np.maximum(1, np.floor(span * widths / rcut)).astype(np.int64)
+    # bound the cell count in very sparse open systems to keep memory linear in N
+    while np.prod(ncell) > max(8 * len(s), 27):
+        ncell = np.maximum(1, ncell // 2)
+    kern = _kernels()["cell_pairs"]
+    return kern(
+        np.ascontiguousarray(s, dtype=np.float64),
+        np.ascontiguousarray(matrix, dtype=np.float64),
+        periodic,
+        ncell,
+        lo,
+        span,
+        float(rcut),
+        np.ascontiguousarray(radii, dtype=np.float64),
+        float(delta),
+    )
+
+
+def brute_force_contacts(s, matrix, periodic, radii, delta, chunk: int = 2048):
+    """O(N^2) reference: every pair, minimum image by fractional rounding, numpy only."""
+    n = len(s)
+    per = np.asarray(periodic, dtype=bool)
+    out_i, out_j, out_v, out_h = [], [], [], []
+    for a in range(0, n, chunk):
+        sa = s[a : a + chunk]
+        d = s[None, :, :] - sa[:, None, :]
+        d[..., per] -= np.rint(d[..., per])
+        v = d @ matrix.T
+        r = np.sqrt(np.einsum("abk,abk->ab", v, v))
+        h = r - radii[a : a + chunk, None] - radii[None, :]
+        ii, jj = np.nonzero(h <= delta)
+        ii = ii + a
+        keep = jj > ii
+        ii, jj = ii[keep], jj[keep]
+        out_i.append(ii)
+        out_j.append(jj)
+        out_v.append(v[ii - a, jj])
+        out_h.append(h[ii - a, jj])
+    if not out_i:
+        return (np.empty(0, np.int64), np.empty(0, np.int64), np.empty((0, 3)), np.empty(0))
+    return (
+        np.concatenate(out_i).astype(np.int64),
+        np.concatenate(out_j).astype(np.int64),
+        np.concatenate(out_v),
+        np.concatenate(out_h),
+    )
+
+
+def kdtree_contacts(positions, box, radii, delta, rcut):
+    """scipy cKDTree candidates (orthorhombic periodic or open boxes only), distances in float64."""
+    from scipy.spatial import cKDTree
+
+    per = np.asarray(box.periodic, dtype=bool)
+    if per.any():
+        if not box.is_orthorhombic:
+            raise ValueError("kdtree supports orthorhombic boxes only")
+        L = np.array([box.Lx, box.Ly, box.Lz])
+        if not per.all():
+            raise ValueError("kdtree supports fully periodic or fully open boxes only")
+        s = box.fractional(positions)
+        s -= np.floor(s + 0.5)
+        pts = (s + 0.5) * L
+        pts = np.where(pts >= L, pts - L, pts)
+        tree = cKDTree(pts, boxsize=L)
+    else:
+        tree = cKDTree(positions)
+    pairs = tree.query_pairs(rcut, output_type="ndarray")
+    if len(pairs) == 0:
+        return (np.empty(0, np.int64), np.empty(0, np.int64), np.empty((0, 3)), np.empty(0))
+    i, j = pairs[:, 0].astype(np.int64), pairs[:, 1].astype(np.int64)
+    swap = i > j
+    i[swap], j[swap] = j[swap], i[swap]
+    v = box.minimum_image(positions[j] - positions[i])
+    h = np.linalg.norm(v, axis=1) - radii[i] - radii[j]
+    keep = h <= delta
+    return i[keep], j[keep], v[keep], h[keep]

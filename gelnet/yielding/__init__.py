@@ -1,0 +1,3 @@
+"""gelnet.yielding (in progress)."""
+
+__all__: list[str] = []

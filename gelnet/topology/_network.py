@@ -19,12 +19,13 @@ def _ro(a):
     return a
 
 
-def particle_labels(frame: Frame, kinds: str = "auto") -> np.ndarray:
-    """Per-particle labels used to name bond kinds.
+def particle_labels(frame: Frame, kinds: str = "auto") -> tuple[np.ndarray, np.ndarray]:
+    """Per-particle labels used to name bond kinds, and their rank for ordering within a pair.
 
     ``"size"``: "S"/"L" by radius (needs at most two distinct radii; one radius gives "S").
-    ``"type"``: the type names. ``"auto"``: "size" when there are exactly two distinct
-    radii (bimodal gels, the paper's SS/SL/LL), otherwise the type names.
+    ``"type"``: the type names, ranked by type id. ``"auto"``: "size" when there are
+    exactly two distinct radii (bimodal gels, the paper's SS/SL/LL), otherwise the type
+    names.
     """
     radii = frame.radii
     uniq = np.unique(radii)
@@ -36,21 +37,23 @@ def particle_labels(frame: Frame, kinds: str = "auto") -> np.ndarray:
                 f"The 'kinds' parameter of contact_network can be 'size' only for at most two distinct radii. "
                 f"Found {len(uniq)}; use kinds='type'."
             )
-        return np.where(radii > uniq[0], "L", "S") if len(uniq) == 2 else np.full(len(radii), "S")
+        large = radii > uniq[0] if len(uniq) == 2 else np.zeros(len(radii), bool)
+        return np.where(large, "L", "S"), large.astype(np.int64)
     if kinds == "type":
-        return frame.type_names
+        return frame.type_names, frame.typeid
     raise InvalidInputError(
         f"The 'kinds' parameter of contact_network must be one of 'auto', 'size', 'type'. Got {kinds!r} instead."
     )
 
 
-def bond_kinds(labels: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
-    """Bond kind per bond: the two particle labels sorted and joined ("SL"; "A-B" for longer names)."""
-    li, lj = labels[i], labels[j]
-    lo = np.where(li <= lj, li, lj)
-    hi = np.where(li <= lj, lj, li)
-    sep = "" if all(len(x) == 1 for x in np.unique(labels)) else "-"
-    return np.char.add(np.char.add(lo.astype(str), sep), hi.astype(str)).astype(object).astype(str)
+def bond_kinds(labels: tuple[np.ndarray, np.ndarray], i: np.ndarray, j: np.ndarray) -> np.ndarray:
+    """Bond kind per bond: the two particle labels in rank order, joined ("SL"; "small-large" for longer names)."""
+    names, rank = labels
+    first = rank[i] <= rank[j]
+    lo = np.where(first, names[i], names[j])
+    hi = np.where(first, names[j], names[i])
+    sep = "" if all(len(x) == 1 for x in np.unique(names)) else "-"
+    return np.char.add(np.char.add(lo.astype(str), sep), hi.astype(str))
 
 
 @dataclass(frozen=True, eq=False)

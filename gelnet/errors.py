@@ -16,6 +16,7 @@ __all__ = [
     "UnknownFormatError",
     "MissingDependencyError",
     "CorruptFileError",
+    "FrameIndexError",
     "NotConvergedError",
     "GelnetWarning",
     "OverlapWarning",
@@ -48,6 +49,10 @@ class MissingDependencyError(GelnetError, ImportError):
 
 class CorruptFileError(GelnetError, OSError):
     """A file exists but cannot be read: truncated, corrupt or not of the stated format."""
+
+
+class FrameIndexError(GelnetError, IndexError):
+    """A frame index is outside the trajectory (``traj[i]`` with i >= len(traj) or i < -len(traj))."""
 
 
 class NotConvergedError(GelnetError, RuntimeError):

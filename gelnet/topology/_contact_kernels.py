@@ -64,6 +64,16 @@ def _kernels():
             c = cell_of[p]
             order[fill[c]] = p
             fill[c] += 1
+        # particle data in cell order, for memory locality in the pair loop
+        ss = np.empty((n, 3), dtype=np.float64)
+        rs = np.empty(n, dtype=np.float64)
+        cs = np.empty((n, 3), dtype=np.int64)
+        for t in nb.prange(n):
+            q = order[t]
+            for k in range(3):
+                ss[t, k] = s[q, k]
+                cs[t, k] = cidx[q, k]
+            rs[t] = radii[q]
         r2max = rcut * rcut
         # neighbour cell offsets along each axis, deduplicated when an axis has < 3 cells
         nper = np.zeros(n, dtype=np.int64)
@@ -85,19 +95,19 @@ def _kernels():
                 seen = np.empty(27, dtype=np.int64)
                 nseen = 0
                 for a in range(-1, 2):
-                    ca = cidx[p, 0] + a
+                    ca = cs[p, 0] + a
                     if periodic[0]:
                         ca = ca % n0
                     elif ca < 0 or ca >= n0:
                         continue
                     for b in range(-1, 2):
-                        cb = cidx[p, 1] + b
+                        cb = cs[p, 1] + b
                         if periodic[1]:
                             cb = cb % n1
                         elif cb < 0 or cb >= n1:
                             continue
                         for e in range(-1, 2):
-                            ce = cidx[p, 2] + e
+                            ce = cs[p, 2] + e
                             if periodic[2]:
                                 ce = ce % n2
                             elif ce < 0 or ce >= n2:
@@ -112,12 +122,9 @@ def _kernels():
                                 continue
                             seen[nseen] = c
                             nseen += 1
-                            for t in range(start[c], start[c + 1]):
-                                q = order[t]
-                                if q <= p:
-                                    continue
+                            for q in range(max(start[c], p + 1), start[c + 1]):
                                 for k in range(3):
-                                    d[k] = s[q, k] - s[p, k]
+                                    d[k] = ss[q, k] - ss[p, k]
                                 _minimg(d, periodic)
                                 x = matrix[0, 0] * d[0] + matrix[0, 1] * d[1] + matrix[0, 2] * d[2]
                                 y = matrix[1, 1] * d[1] + matrix[1, 2] * d[2]
@@ -125,15 +132,20 @@ def _kernels():
                                 r2 = x * x + y * y + z * z
                                 if r2 > r2max:
                                     continue
-                                h = np.sqrt(r2) - radii[p] - radii[q]
+                                h = np.sqrt(r2) - rs[p] - rs[q]
                                 if h > delta:
                                     continue
                                 if pass_ == 1:
-                                    out_i[pos] = p
-                                    out_j[pos] = q
-                                    out_v[pos, 0] = x
-                                    out_v[pos, 1] = y
-                                    out_v[pos, 2] = z
+                                    op, oq = order[p], order[q]
+                                    sg = 1.0
+                                    if op > oq:
+                                        op, oq = oq, op
+                                        sg = -1.0
+                                    out_i[pos] = op
+                                    out_j[pos] = oq
+                                    out_v[pos, 0] = sg * x
+                                    out_v[pos, 1] = sg * y
+                                    out_v[pos, 2] = sg * z
                                     out_h[pos] = h
                                     pos += 1
                                 cnt += 1

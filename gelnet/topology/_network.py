@@ -99,8 +99,9 @@ class ContactNetwork:
         j = np.asarray(self.j, dtype=np.int64)
         n = int(self.n_particles)
         nb = len(i)
-        order = np.lexsort((j, i))
-        if not np.array_equal(order, np.arange(nb)):
+        key = i * max(n, 1) + j
+        if nb and np.any(np.diff(key) <= 0):
+            order = np.argsort(key, kind="stable")
             i, j = i[order], j[order]
             h = np.asarray(self.h)[order]
             vec = np.asarray(self.vectors)[order]
@@ -111,7 +112,7 @@ class ContactNetwork:
         src = np.concatenate([i, j])
         dst = np.concatenate([j, i])
         bid = np.concatenate([np.arange(nb), np.arange(nb)])
-        o = np.lexsort((dst, src))
+        o = np.argsort(src * max(n, 1) + dst, kind="stable")
         indptr = np.zeros(n + 1, dtype=np.int64)
         np.add.at(indptr, src + 1, 1)
         np.cumsum(indptr, out=indptr)

@@ -12,7 +12,7 @@ bipyramids, the bond end points ``i < j``.
 
 from __future__ import annotations
 
-from itertools import combinations
+from itertools import combinations, permutations
 
 import numpy as np
 
@@ -254,8 +254,6 @@ def bipyramids_python(indptr, indices, bi, bj, induced: bool) -> np.ndarray:
                 continue
             rings = set()
             first = five[0]
-            from itertools import permutations
-
             for rest in permutations(five[1:]):
                 cyc = (first,) + rest
                 if all(cyc[(t + 1) % 5] in nbr[cyc[t]] for t in range(5)):

@@ -1,0 +1,273 @@
+"""The ``gelnet`` command line (also ``python -m gelnet``).
+
+Subcommands:
+
+- ``gelnet info FILE``: frames, particles, types and box of a trajectory.
+- ``gelnet contacts FILE``: the contact network of one frame as a bond table (CSV or parquet).
+- ``gelnet simulate``: run a simulation scene (see :mod:`gelnet.sim`).
+- ``gelnet analyze FILE --out DIR``: bond classes of one frame (what exists so far).
+- ``gelnet demo``: make the small demo gel and analyse it (the README's first command).
+
+Exit codes: 0 success, 1 a gelnet error (bad input, unreadable file; one line on
+stderr), 2 bad command-line usage.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from ._version import __version__
+
+__all__ = ["main"]
+
+
+def _say(args, *msg):
+    if not getattr(args, "quiet", False):
+        print(*msg, file=sys.stderr, flush=True)
+
+
+def _atomic_write_text(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    with os.fdopen(fd, "w") as fh:
+        fh.write(text)
+    os.replace(tmp, path)
+
+
+def _write_table(df, path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    if path.suffix == ".parquet":
+        df.to_parquet(tmp, index=False)
+    else:
+        df.to_csv(tmp, index=False, sep="\t" if path.suffix == ".tsv" else ",")
+    os.replace(tmp, path)
+
+
+def _reader_options(args) -> dict:
+    opts = {}
+    if getattr(args, "radius", None) is not None:
+        opts["radius"] = args.radius
+    if getattr(args, "format", None):
+        opts["format"] = args.format
+    return opts
+
+
+def _read(args):
+    from . import io
+
+    opts = _reader_options(args)
+    fmt = opts.pop("format", None)
+    return io.read_frame(args.file, index=args.frame, format=fmt, **opts)
+
+
+# ---------------------------------------------------------------------- subcommands
+def _cmd_info(args) -> int:
+    from . import io
+
+    opts = _reader_options(args)
+    fmt = opts.pop("format", None)
+    with io.open(args.file, format=fmt, **opts) as traj:
+        n = len(traj)
+        first = traj[0] if n else None
+        info = {"file": str(args.file), "frames": n}
+        if first is not None:
+            last = traj[-1]
+            info.update(
+                particles=first.n_particles,
+                types=list(first.types),
+                box_first=first.box.to_hoomd(),
+                periodic=list(first.box.periodic),
+                box_last=last.box.to_hoomd(),
+                step_first=first.step,
+                step_last=last.step,
+                strain_last=last.strain,
+                radii=sorted(set(float(r) for r in first.radii)),
+            )
+    print(json.dumps(info, indent=2))
+    return 0
+
+
+def _cmd_contacts(args) -> int:
+    from .topology import contact_network
+
+    frame = _read(args)
+    t0 = time.perf_counter()
+    net = contact_network(frame, delta=args.delta)
+    _say(args, f"{net!r} in {time.perf_counter() - t0:.2f} s")
+    df = net.to_dataframe()
+    if args.out:
+        _write_table(df, Path(args.out))
+        _say(args, f"wrote {args.out}")
+    else:
+        df.to_csv(sys.stdout, index=False)
+    return 0
+
+
+def analyze_frame(frame, out: Path, *, delta: float, seed, quiet: bool = True) -> dict:
+    """Contact network, bond classes and summary of one frame, written under ``out``.
+
+    Uses the bond classes and mechanics available in this installation; returns the summary dict.
+    """
+    from . import topology
+
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    net = topology.contact_network(frame, delta=delta)
+    summary = {
+        "gelnet": __version__,
+        "particles": frame.n_particles,
+        "bonds": net.n_bonds,
+        "mean_coordination": 2 * net.n_bonds / max(frame.n_particles, 1),
+        "delta": delta,
+        "box": frame.box.to_hoomd(),
+        "periodic": list(frame.box.periodic),
+        "largest_component_fraction": 0.0,
+    }
+    if net.n_particles:
+        import numpy as np
+
+        comp = net.components()
+        summary["largest_component_fraction"] = float(np.bincount(comp).max() / net.n_particles)
+    if hasattr(topology, "bond_table"):
+        classes = [c for c in ("tetrahedra", "bipyramids", "ebc", "bridges") if _class_available(topology, c)]
+        table = topology.bond_table(net, classes=tuple(classes), seed=seed)
+        summary["classes"] = classes
+        for col in ("in_tetrahedron", "in_bipyramid", "high_ebc"):
+            if col in table:
+                summary[f"fraction_{col}"] = float(table[col].mean()) if len(table) else 0.0
+        if "bridge" in table:
+            counts = table["bridge"].astype(str).value_counts()
+            summary["bridges_SB"] = int(counts.get("SB", 0))
+            summary["bridges_MB"] = int(counts.get("MB", 0))
+    else:
+        table = net.to_dataframe()
+    _write_table(table, out / "bonds.csv")
+    try:
+        _write_table(table, out / "bonds.parquet")
+    except ImportError:
+        pass
+    summary["seconds"] = time.perf_counter() - t0
+    _atomic_write_text(out / "summary.json", json.dumps(summary, indent=2, default=str))
+    return summary
+
+
+def _class_available(topology, name: str) -> bool:
+    if name == "bridges":
+        return hasattr(topology, "clusters") and hasattr(topology, "bridges")
+    return True
+
+
+def _cmd_analyze(args) -> int:
+    frame = _read(args)
+    out = Path(args.out)
+    summary = analyze_frame(frame, out, delta=args.delta, seed=args.seed, quiet=args.quiet)
+    _say(args, json.dumps(summary, indent=2, default=str))
+    _say(args, f"wrote {out / 'bonds.csv'} and {out / 'summary.json'}")
+    return 0
+
+
+def _cmd_simulate(args, rest) -> int:
+    try:
+        from .sim import main_simulate
+    except ImportError:
+        print("gelnet simulate: the simulation module is not available in this installation.", file=sys.stderr)
+        return 1
+    return int(main_simulate(rest) or 0)
+
+
+def _cmd_demo(args) -> int:
+    from . import io
+
+    out = Path(args.out)
+    sim_out = out / "sim"
+    rc = _cmd_simulate(args, ["--scene", "demo", "--out", str(sim_out), "--seed", str(args.seed)] + (["--quiet"] if args.quiet else []))
+    if rc:
+        return rc
+    gsd_files = sorted(sim_out.rglob("*.gsd"), key=lambda p: p.stat().st_mtime)
+    trajs = [p for p in gsd_files if "checkpoint" not in p.name]
+    if not trajs:
+        print(f"gelnet demo: the simulation wrote no GSD trajectory under {sim_out}.", file=sys.stderr)
+        return 1
+    frame = io.read_frame(trajs[-1], index=-1)
+    summary = analyze_frame(frame, out / "analysis", delta=args.delta, seed=args.seed, quiet=args.quiet)
+    print(json.dumps(summary, indent=2, default=str))
+    _say(args, f"demo gel: {trajs[-1]}; analysis: {out / 'analysis'}")
+    return 0
+
+
+# ---------------------------------------------------------------------- parser
+def _parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="gelnet", description="Structure and mechanics of colloidal gels.")
+    ap.add_argument("--version", action="version", version=f"gelnet {__version__}")
+    sub = ap.add_subparsers(dest="command", metavar="COMMAND")
+
+    def reader_args(p):
+        p.add_argument("file", help="trajectory or table (GSD, anything MDAnalysis/mdtraj reads, CSV/parquet)")
+        p.add_argument("--format", default=None, help="reader name, overriding detection")
+        p.add_argument("--radius", type=float, default=None, help="particle radius for formats without radii")
+
+    p = sub.add_parser("info", help="summarise a trajectory")
+    reader_args(p)
+
+    p = sub.add_parser("contacts", help="contact network of one frame as a bond table")
+    reader_args(p)
+    p.add_argument("--frame", type=int, default=-1, help="frame index (default: last)")
+    p.add_argument("--delta", type=float, default=0.05, help="contact threshold on the surface gap (default 0.05)")
+    p.add_argument("--out", default=None, help="output .csv/.tsv/.parquet (default: CSV on stdout)")
+    p.add_argument("--quiet", action="store_true")
+
+    p = sub.add_parser("analyze", help="bond classes of one frame")
+    reader_args(p)
+    p.add_argument("--out", required=True, help="output directory")
+    p.add_argument("--frame", type=int, default=-1)
+    p.add_argument("--delta", type=float, default=0.05)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--quiet", action="store_true")
+
+    sub.add_parser("simulate", help="run a simulation scene (gelnet simulate --help)", add_help=False)
+
+    p = sub.add_parser("demo", help="make the small demo gel and analyse it")
+    p.add_argument("--out", default="gelnet-demo", help="output directory (default ./gelnet-demo)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--delta", type=float, default=0.05)
+    p.add_argument("--quiet", action="store_true")
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``gelnet`` console script."""
+    from .errors import GelnetError
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    ap = _parser()
+    if argv and argv[0] == "simulate":
+        args, rest = ap.parse_known_args(argv[:1])
+        handler = lambda: _cmd_simulate(args, argv[1:])  # noqa: E731
+    else:
+        args = ap.parse_args(argv)
+        if args.command is None:
+            ap.print_help()
+            return 2
+        handler = {"info": _cmd_info, "contacts": _cmd_contacts, "analyze": _cmd_analyze, "demo": _cmd_demo}[args.command]
+        handler = (lambda h: (lambda: h(args)))(handler)
+    try:
+        return handler()
+    except (GelnetError, FileNotFoundError, IsADirectoryError, PermissionError) as exc:
+        name = type(exc).__name__
+        print(f"gelnet {args.command}: {name}: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("gelnet: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,286 @@
+"""GSD reader (native, through the ``gsd`` package; never through MDAnalysis)."""
+
+from __future__ import annotations
+
+import os
+from typing import Any
+
+import numpy as np
+
+from ..box import Box
+from ..errors import CorruptFileError, EmptyNetworkError, InvalidInputError
+from ..frame import Frame
+from ._common import DEFAULT_SOLVENT, resolve_box, resolve_radius, solvent_names
+from ._registry import register_reader, require
+
+__all__ = ["frame_from_gsd", "GSDReader", "GSD_MAGIC"]
+
+#: First 8 bytes of every GSD file (uint64 0x65DF65DF65DF65DF, little endian).
+GSD_MAGIC = bytes.fromhex("df65df65df65df65")
+STRAIN_KEYS = ("gelnet/strain", "strain", "shear_strain", "gamma")
+TIME_KEYS = ("gelnet/time", "time")
+
+
+def _sniff_gsd(head: bytes) -> bool:
+    return head[:8] == GSD_MAGIC
+
+
+def _gsd_hoomd():
+    return require("gsd.hoomd", "gsd", "Reading GSD files")
+
+
+def _log_value(log: dict, key: str | None, candidates, what: str, func: str):
+    if key is not None:
+        if key not in log:
+            raise InvalidInputError(
+                f"The '{what}_key' parameter of {func} names the log quantity {key!r}, which this GSD frame does not "
+                f"have. Logged quantities: {sorted(log) or 'none'}."
+            )
+        return float(np.asarray(log[key]).ravel()[0])
+    for k in candidates:
+        if k in log and np.size(log[k]) == 1:
+            return float(np.asarray(log[k]).ravel()[0])
+    return None
+
+
+def _keep_mask(types, typeid, solvent: frozenset) -> np.ndarray:
+    if not solvent:
+        return np.ones(len(typeid), dtype=bool)
+    drop = np.array([t in solvent for t in types], dtype=bool)
+    if len(drop) == 0:
+        return np.ones(len(typeid), dtype=bool)
+    return ~drop[typeid]
+
+
+def frame_from_gsd(
+    gsd_frame: Any,
+    radius=None,
+    *,
+    solvent=DEFAULT_SOLVENT,
+    keep_solvent: bool = False,
+    strain_key: str | None = None,
+    time_key: str | None = None,
+    id_key: str = "id",
+    dt: float | None = None,
+    box=None,
+    has_diameter: bool | None = None,
+) -> Frame:
+    """Convert a ``gsd.hoomd.Frame`` into a :class:`~gelnet.Frame`.
+
+    Parameters
+    ----------
+    gsd_frame : gsd.hoomd.Frame
+    radius : float, mapping type name -> float, (N,) array, or None
+        Radii to use instead of the file's ``diameter / 2`` (same length unit as the
+        positions). Required when the file has no ``particles/diameter`` chunk.
+    solvent : sequence of str, keyword-only
+        Type names dropped from the frame (default ``("W", "solvent", "Solvent", "DPD")``).
+    keep_solvent : bool, keyword-only
+        Keep solvent particles.
+    strain_key, time_key : str, keyword-only
+        Log quantities (``log/<key>`` without the prefix) holding the accumulated
+        shear strain and the time. Default: the first of ``gelnet/strain``, ``strain``,
+        ``shear_strain``, ``gamma`` (resp. ``gelnet/time``, ``time``) present, else 0.
+    id_key : str, keyword-only
+        Per-particle log quantity ``log/particles/<id_key>`` with stable particle ids;
+        default ``"id"``; without it the particle's index in the file is its id.
+    dt : float, keyword-only
+        Timestep; when given, ``time = step * dt``.
+    box : Box or six numbers, keyword-only
+        Override the file's box.
+    has_diameter : bool, keyword-only
+        Whether the file stores ``particles/diameter`` (readers pass this; gsd fills a
+        missing chunk with its default 1.0). Default: ``diameter is not None``.
+
+    Returns
+    -------
+    Frame
+        float64 positions and radii; ``ids`` are the particles' indices in the file
+        (or ``log/particles/<id_key>``) so they stay stable after solvent is dropped.
+    """
+    func = "frame_from_gsd"
+    p = gsd_frame.particles
+    c = gsd_frame.configuration
+    n = int(p.N or 0)
+    types = tuple(p.types) if p.types is not None else ("A",)
+    typeid = np.zeros(n, dtype=np.int64) if p.typeid is None else np.asarray(p.typeid, dtype=np.int64)
+    if n and typeid.max() >= len(types):
+        raise CorruptFileError(
+            f"GSD frame has typeid up to {typeid.max()} but only {len(types)} type names {list(types)}: the file is corrupt."
+        )
+    keep = _keep_mask(types, typeid, solvent_names(solvent, keep_solvent, func))
+    if n and not keep.any():
+        raise EmptyNetworkError(
+            f"All {n} particles of this GSD frame have solvent types ({sorted(set(types))}); nothing is left. "
+            f"Pass keep_solvent=True, or solvent= with the type names that really are solvent."
+        )
+    if box is not None:
+        gbox = resolve_box(box, func)
+    else:
+        raw = np.asarray(c.box if c.box is not None else [1, 1, 1, 0, 0, 0], dtype=np.float64)
+        if raw[2] == 0 or (c.dimensions is not None and int(c.dimensions) == 2):
+            raise InvalidInputError(
+                f"This GSD frame is two-dimensional (box {raw.tolist()}); gelnet analyses 3-D systems. "
+                f"Pass box= with a 3-D box to treat it as a slab."
+            )
+        gbox = Box(*raw)
+    pos = np.zeros((n, 3)) if p.position is None else np.asarray(p.position, dtype=np.float64).reshape(n, 3)
+    log = dict(gsd_frame.log or {})
+    ids_raw = log.get(f"particles/{id_key}")
+    ids = np.arange(n, dtype=np.int64) if ids_raw is None else np.asarray(ids_raw, dtype=np.int64).reshape(n)
+    if has_diameter is None:
+        has_diameter = p.diameter is not None
+    kept_types = np.asarray(types, dtype=object)[typeid[keep]].astype(str) if n else np.zeros(0, dtype=str)
+    radii = resolve_radius(radius, kept_types, func)
+    if radii is None:
+        if not has_diameter:
+            raise InvalidInputError(
+                "This GSD file has no 'particles/diameter' chunk, so gsd reports its default diameter 1.0 for every "
+                "particle. Pass radius= (a float, or a mapping type name -> radius); radius=0.5 accepts gsd's default."
+            )
+        radii = np.asarray(p.diameter, dtype=np.float64).reshape(n)[keep] / 2.0
+    images = None if p.image is None else np.asarray(p.image, dtype=np.int64).reshape(n, 3)[keep]
+    vel = None if p.velocity is None else np.asarray(p.velocity, dtype=np.float64).reshape(n, 3)[keep]
+    step = int(c.step) if c.step is not None else 0
+    strain = _log_value(log, strain_key, STRAIN_KEYS, "strain", func)
+    time = _log_value(log, time_key, TIME_KEYS, "time", func)
+    if dt is not None:
+        time = step * float(dt)
+    return Frame(
+        pos[keep],
+        radii,
+        gbox,
+        typeid=typeid[keep],
+        types=types,
+        ids=ids[keep],
+        step=step,
+        time=0.0 if time is None else time,
+        strain=0.0 if strain is None else strain,
+        images=images,
+        velocities=vel,
+    )
+
+
+@register_reader("gsd", extensions=("gsd",), sniff=_sniff_gsd)
+class GSDReader:
+    """Reader of HOOMD-schema GSD files (``gelnet.io.open(path, format="gsd")``).
+
+    Options (keyword-only): ``radius``, ``solvent``, ``keep_solvent``, ``strain_key``,
+    ``time_key``, ``id_key``, ``dt``, ``box`` -- see :func:`frame_from_gsd`.
+    Optional chunks (image, velocity) are taken only when the file stores them.
+    """
+
+    def __init__(
+        self,
+        source,
+        *,
+        radius=None,
+        solvent=DEFAULT_SOLVENT,
+        keep_solvent: bool = False,
+        strain_key: str | None = None,
+        time_key: str | None = None,
+        id_key: str = "id",
+        dt: float | None = None,
+        box=None,
+    ):
+        hoomd = _gsd_hoomd()
+        self._options = dict(
+            radius=radius,
+            solvent=solvent,
+            keep_solvent=keep_solvent,
+            strain_key=strain_key,
+            time_key=time_key,
+            id_key=id_key,
+            dt=dt,
+            box=box,
+        )
+        solvent_names(solvent, keep_solvent, "gelnet.io.open")  # validate early
+        if isinstance(source, (str, os.PathLike)):
+            self.path = os.fspath(source)
+            try:
+                self._traj = hoomd.open(self.path, mode="r")
+            except (RuntimeError, ValueError, OSError) as exc:
+                if isinstance(exc, (FileNotFoundError, PermissionError)):
+                    raise
+                raise CorruptFileError(
+                    f"Could not open {self.path!r} as a GSD file: {exc}. The file is truncated, corrupt or not GSD "
+                    f"(a run killed mid-write can leave a truncated file; re-run or restore it from a checkpoint)."
+                ) from exc
+            self._owns = True
+        elif hasattr(source, "file") and hasattr(source, "__getitem__"):
+            self.path = getattr(source.file, "name", None)
+            self._traj = source
+            self._owns = False
+        else:
+            raise InvalidInputError(
+                f"The GSD reader takes a path or an open gsd.hoomd.HOOMDTrajectory. Got {type(source).__name__} instead."
+            )
+        self.closed = False
+
+    def __len__(self) -> int:
+        return len(self._traj)
+
+    def _has(self, index: int, name: str) -> bool:
+        f = self._traj.file
+        return bool(f.chunk_exists(frame=index, name=name) or f.chunk_exists(frame=0, name=name))
+
+    def _read_gsd(self, index: int):
+        try:
+            return self._traj[index]
+        except IndexError:
+            raise
+        except (RuntimeError, ValueError, OSError) as exc:
+            raise CorruptFileError(f"Frame {index} of GSD file {self.path!r} could not be read: {exc}.") from exc
+
+    def read_frame(self, index: int) -> Frame:
+        g = self._read_gsd(index)
+        # gsd fills absent chunks with defaults; look at the file to know what is really there
+        if not self._has(index, "particles/image"):
+            g.particles.image = None
+        if not self._has(index, "particles/velocity"):
+            g.particles.velocity = None
+        return frame_from_gsd(g, has_diameter=self._has(index, "particles/diameter"), **self._options)
+
+    def frame_log(self, index: int) -> dict:
+        g = self._read_gsd(index)
+        p = g.particles
+        typeid = np.asarray(p.typeid, dtype=np.int64)
+        keep = _keep_mask(tuple(p.types), typeid, solvent_names(self._options["solvent"], self._options["keep_solvent"], "frame_log"))
+        out = {}
+        for key, value in (g.log or {}).items():
+            arr = np.asarray(value)
+            if key.startswith("particles/") and arr.ndim >= 1 and len(arr) == len(keep):
+                arr = arr[keep]
+            out[key] = arr
+        return out
+
+    def read_log(self, indices, *, scalar_only: bool = True) -> dict:
+        f = self._traj.file
+        names = [k for k in f.find_matching_chunk_names("log/")]
+        data: dict[str, list] = {"frame": [], "step": []}
+        for k in indices:
+            k = int(k)
+            data["frame"].append(k)
+            step_frame = k if f.chunk_exists(frame=k, name="configuration/step") else 0
+            step = f.read_chunk(frame=step_frame, name="configuration/step") if f.chunk_exists(frame=step_frame, name="configuration/step") else [0]
+            data["step"].append(int(np.asarray(step).ravel()[0]))
+            for name in names:
+                src = k if f.chunk_exists(frame=k, name=name) else 0
+                if not f.chunk_exists(frame=src, name=name):
+                    value = np.nan
+                else:
+                    arr = np.asarray(f.read_chunk(frame=src, name=name))
+                    if arr.size == 1 and not name.startswith(("log/particles/", "log/bonds/")):
+                        value = arr.ravel()[0].item() if arr.dtype.kind != "U" else str(arr.ravel()[0])
+                    elif scalar_only:
+                        continue
+                    else:
+                        value = arr
+                data.setdefault(name[len("log/"):], []).append(value)
+        n = len(data["frame"])
+        return {k: v for k, v in data.items() if len(v) == n}
+
+    def close(self) -> None:
+        if not self.closed and self._owns:
+            self._traj.close()
+        self.closed = True

@@ -129,7 +129,7 @@ def _kernel():
         return True
 
     @nb.njit(cache=True, nogil=True)
-    def grow(rad, L, n_seeds, window, branch, seed):
+    def grow(rad, L, n_seeds, window, branch, p_face, seed):
         n = len(rad)
         state = np.array([np.uint64(seed)], dtype=np.uint64)
         amax = rad.max()
@@ -193,22 +193,60 @@ def _kernel():
             p3[:] = p1 + d
             side = 1.0 if _rand(state) < 0.5 else -1.0
             ok = False
-            for attempt in range(2):
-                if _apex(p1, p2, p3, rad[i0] + a, rad[i1] + a, rad[i2] + a, side, x):
+            if _rand(state) < p_face:
+                # touch all three: a new tetrahedron
+                for attempt in range(2):
+                    if _apex(p1, p2, p3, rad[i0] + a, rad[i1] + a, rad[i2] + a, side, x):
+                        if _free(x, a, pos, rad, head, nxt, L, nc):
+                            ok = True
+                            break
+                    side = -side
+                if not ok:
+                    faces[f] = faces[nf - 1]
+                    nf -= 1
+                    continue
+                for k in range(3):
+                    pos[placed, k] = x[k] - L * np.floor(x[k] / L)
+                _insert(placed, pos, head, nxt, L, nc)
+                for (u0, u1) in ((i0, i1), (i1, i2), (i0, i2)):
+                    faces[nf, 0] = u0
+                    faces[nf, 1] = u1
+                    faces[nf, 2] = placed
+                    nf += 1
+            else:
+                # touch only the face's first edge (i0, i1), at a random angle around it
+                for attempt in range(4):
+                    e = int(_rand(state) * 3)
+                    j0 = i0 if e < 2 else i1
+                    j1 = i1 if e == 0 else i2
+                    q0 = p1 if j0 == i0 else p2
+                    q1 = p2 if j1 == i1 else p3
+                    ax = q1 - q0
+                    dd = np.sqrt(np.sum(ax * ax))
+                    ax = ax / dd
+                    r0 = rad[j0] + a
+                    r1 = rad[j1] + a
+                    t = (r0 * r0 - r1 * r1 + dd * dd) / (2 * dd)
+                    h2 = r0 * r0 - t * t
+                    if h2 <= 0:
+                        continue
+                    w = np.array([_rand(state) - 0.5, _rand(state) - 0.5, _rand(state) - 0.5])
+                    w -= np.sum(w * ax) * ax
+                    nw = np.sqrt(np.sum(w * w))
+                    if nw < 1e-9:
+                        continue
+                    for k in range(3):
+                        x[k] = q0[k] + t * ax[k] + np.sqrt(h2) * w[k] / nw
                     if _free(x, a, pos, rad, head, nxt, L, nc):
                         ok = True
                         break
-                side = -side
-            if not ok:
-                faces[f] = faces[nf - 1]
-                nf -= 1
-                continue
-            for k in range(3):
-                pos[placed, k] = x[k] - L * np.floor(x[k] / L)
-            _insert(placed, pos, head, nxt, L, nc)
-            for (u0, u1) in ((i0, i1), (i1, i2), (i0, i2)):
-                faces[nf, 0] = u0
-                faces[nf, 1] = u1
+                if not ok:
+                    continue
+                for k in range(3):
+                    pos[placed, k] = x[k] - L * np.floor(x[k] / L)
+                _insert(placed, pos, head, nxt, L, nc)
+                faces[nf, 0] = j0
+                faces[nf, 1] = j1
                 faces[nf, 2] = placed
                 nf += 1
             placed += 1
@@ -227,6 +265,7 @@ def gel_frame(
     n_seeds: int | None = None,
     window: int = 24,
     branch: float = 0.05,
+    p_face: float = 0.85,
     seed: int = 0,
 ) -> gelnet.Frame:
     """A gel-like configuration of ``n`` spheres (see the module docstring for the model).
@@ -242,7 +281,7 @@ def gel_frame(
         Large/small radius ratio and the fraction of the solid volume held by large
         particles (0 gives a monomodal gel of radius 1).
     n_seeds : int, optional
-        Number of seed triangles (default ``max(1, n // 400)``).
+        Number of seed triangles (default 1: one aggregate, so the network is connected).
     window, branch : int, float
         Tip growth window (faces) and branching probability.
     seed : int
@@ -256,8 +295,8 @@ def gel_frame(
     else:
         rad = np.ones(n)
     L = float((np.sum(4.0 / 3.0 * np.pi * rad**3) / phi) ** (1.0 / 3.0))
-    n_seeds = max(1, n // 400) if n_seeds is None else int(n_seeds)
-    pos = _kernel()(rad, L, n_seeds, int(window), float(branch), int(rng.integers(2**62)))
+    n_seeds = 1 if n_seeds is None else int(n_seeds)
+    pos = _kernel()(rad, L, n_seeds, int(window), float(branch), float(p_face), int(rng.integers(2**62)))
     m = len(pos)
     typeid = (rad[:m] > 1.0).astype(np.int64)
     return gelnet.Frame(pos, rad[:m], gelnet.Box.cube(L), typeid=typeid, types=("S", "L"))

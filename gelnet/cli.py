@@ -111,7 +111,22 @@ def _cmd_contacts(args) -> int:
     return 0
 
 
-def analyze_frame(frame, out: Path, *, delta: float, seed, quiet: bool = True) -> dict:
+ALL_CLASSES = ("tetrahedra", "bipyramids", "ebc", "bridges")
+
+
+def _parse_classes(text: str | None) -> tuple[str, ...] | None:
+    if text is None:
+        return None
+    names = tuple(c.strip() for c in text.split(",") if c.strip())
+    unknown = [c for c in names if c not in ALL_CLASSES]
+    if unknown:
+        from .errors import InvalidInputError
+
+        raise InvalidInputError(f"Unknown bond class {unknown[0]!r} in --classes; known classes: {', '.join(ALL_CLASSES)}.")
+    return names
+
+
+def analyze_frame(frame, out: Path, *, delta: float, seed, quiet: bool = True, classes=None) -> dict:
     """Contact network, bond classes and summary of one frame, written under ``out``.
 
     Uses the bond classes and mechanics available in this installation; returns the summary dict.
@@ -137,7 +152,8 @@ def analyze_frame(frame, out: Path, *, delta: float, seed, quiet: bool = True) -
         comp = net.components()
         summary["largest_component_fraction"] = float(np.bincount(comp).max() / net.n_particles)
     if hasattr(topology, "bond_table"):
-        classes = [c for c in ("tetrahedra", "bipyramids", "ebc", "bridges") if _class_available(topology, c)]
+        wanted = ALL_CLASSES if classes is None else classes
+        classes = [c for c in wanted if _class_available(topology, c)]
         table = topology.bond_table(net, classes=tuple(classes), seed=seed)
         summary["classes"] = classes
         for col in ("in_tetrahedron", "in_bipyramid", "high_ebc"):
@@ -168,7 +184,9 @@ def _class_available(topology, name: str) -> bool:
 def _cmd_analyze(args) -> int:
     frame = _read(args)
     out = Path(args.out)
-    summary = analyze_frame(frame, out, delta=args.delta, seed=args.seed, quiet=args.quiet)
+    summary = analyze_frame(
+        frame, out, delta=args.delta, seed=args.seed, quiet=args.quiet, classes=_parse_classes(args.classes)
+    )
     _say(args, json.dumps(summary, indent=2, default=str))
     _say(args, f"wrote {out / 'bonds.csv'} and {out / 'summary.json'}")
     return 0
@@ -230,6 +248,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--frame", type=int, default=-1)
     p.add_argument("--delta", type=float, default=0.05)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--classes", default=None, help=f"comma-separated bond classes (default all: {','.join(ALL_CLASSES)})"
+    )
     p.add_argument("--quiet", action="store_true")
 
     sub.add_parser("simulate", help="run a simulation scene (gelnet simulate --help)", add_help=False)

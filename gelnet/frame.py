@@ -110,7 +110,8 @@ class Frame:
             ids = np.arange(n, dtype=np.int64)
         else:
             ids = check_array(self.ids, "ids", f, shape=(n,), dtype=np.int64)
-            if len(np.unique(ids)) != n:
+            srt = np.sort(ids)
+            if n > 1 and np.any(srt[1:] == srt[:-1]):
                 raise InvalidInputError("The 'ids' parameter of Frame must be unique per particle. Found duplicated ids.")
         images = None if self.images is None else check_array(self.images, "images", f, shape=(n, 3), dtype=np.int64)
         vel = None if self.velocities is None else check_array(self.velocities, "velocities", f, shape=(n, 3))

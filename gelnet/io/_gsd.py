@@ -130,8 +130,11 @@ def frame_from_gsd(
     ids = np.arange(n, dtype=np.int64) if ids_raw is None else np.asarray(ids_raw, dtype=np.int64).reshape(n)
     if has_diameter is None:
         has_diameter = p.diameter is not None
-    kept_types = np.asarray(types, dtype=object)[typeid[keep]].astype(str) if n else np.zeros(0, dtype=str)
-    radii = resolve_radius(radius, kept_types, func)
+    if radius is None:
+        radii = None
+    else:
+        kept_types = np.asarray(types, dtype=str)[typeid[keep]] if n else np.zeros(0, dtype=str)
+        radii = resolve_radius(radius, kept_types, func)
     if radii is None:
         if not has_diameter:
             raise InvalidInputError(

@@ -37,10 +37,14 @@ def _mda():
 
 @contextlib.contextmanager
 def _quiet():
-    """Silence MDAnalysis's own Deprecation/User warnings (attribute guessing, DCD timestep copies)."""
+    """Silence warnings MDAnalysis issues itself (attribute guessing, masses, DCD timestep copies).
+
+    Scoped to the calls into MDAnalysis (gelnet's own checks run outside this block).
+    """
     with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", category=DeprecationWarning, module=r"MDAnalysis.*")
-        warnings.filterwarnings("ignore", category=UserWarning, module=r"MDAnalysis.*")
+        # MDAnalysis/mdtraj warn with stacklevels that point into the caller, so a module filter misses them:
+        # ignore everything, but only around the calls into the library
+        warnings.simplefilter("ignore")
         yield
 
 

@@ -31,8 +31,9 @@ def _md():
 @contextlib.contextmanager
 def _quiet():
     with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", category=DeprecationWarning, module=r"(mdtraj|tables).*")
-        warnings.filterwarnings("ignore", category=UserWarning, module=r"mdtraj.*")
+        # MDAnalysis/mdtraj warn with stacklevels that point into the caller, so a module filter misses them:
+        # ignore everything, but only around the calls into the library
+        warnings.simplefilter("ignore")
         yield
 
 

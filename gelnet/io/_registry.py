@@ -8,7 +8,7 @@ import os
 from dataclasses import dataclass
 from typing import Any, Callable
 
-from ..errors import GelnetError, InvalidInputError, MissingDependencyError, UnknownFormatError
+from ..errors import InvalidInputError, MissingDependencyError, UnknownFormatError
 
 __all__ = ["register_reader", "known_formats", "detect_format", "get_reader", "ReaderSpec", "require"]
 
@@ -80,9 +80,9 @@ def register_reader(name: str, *, extensions=(), sniff: Callable[[bytes], bool] 
     Examples
     --------
     >>> from gelnet.io import register_reader
-    >>> @register_reader("myxyz", extensions=("myxyz",))
+    >>> @register_reader("myxyz", extensions=("myxyz",))  # doctest: +SKIP
     ... def open_myxyz(path, **options):
-    ...     ...
+    ...     return MyReader(path, **options)
     """
     if not isinstance(name, str) or not name:
         raise InvalidInputError(f"The 'name' parameter of register_reader must be a non-empty str. Got {name!r} instead.")
@@ -201,9 +201,3 @@ def require(module: str, package: str, feature: str):
             f"{feature} needs the optional package {package!r}, which could not be imported ({exc}). "
             f"Install it with: pip install {package}  (or pip install 'gelnet[all]')."
         ) from exc
-
-
-def wrap_open_error(exc: Exception, path, fmt: str) -> GelnetError:
-    from ..errors import CorruptFileError
-
-    return CorruptFileError(f"Could not read {os.fspath(path)!r} as {fmt}: {exc}")

@@ -5,7 +5,6 @@ from __future__ import annotations
 import os
 import tempfile
 from collections.abc import Mapping, Sequence
-from typing import Any
 
 import numpy as np
 
@@ -81,7 +80,7 @@ def _columns(table) -> dict[str, np.ndarray]:
     if table is None:
         return {}
     if type(table).__module__.startswith("pandas"):
-        return {str(c): table[c].to_numpy() for c in table.columns}
+        return {str(c): table[c] for c in table.columns}  # Series keep categorical codes and their order
     return {str(k): v for k, v in table.items()}
 
 

@@ -284,7 +284,8 @@ class Output:
     """Where and how often a run writes.
 
     ``frame_period`` (GSD frames of trajectory.gsd), ``log_period`` (log.gsd rows) and
-    ``checkpoint_period`` are in steps. ``gsd`` and ``log`` are file names inside the run directory.
+    ``checkpoint_period`` are in steps; ``shear_frame_period`` and ``shear_log_period`` (None: the
+    quiescent periods) replace them during the shear stage, where yielding analyses want dense frames. ``gsd`` and ``log`` are file names inside the run directory.
     """
 
     gsd: str = "trajectory.gsd"
@@ -292,11 +293,15 @@ class Output:
     frame_period: int = 10_000
     log_period: int = 1_000
     checkpoint_period: int = 50_000
+    shear_frame_period: int | None = None
+    shear_log_period: int | None = None
 
     def __post_init__(self):
         o = "Output"
         for name in ("frame_period", "log_period", "checkpoint_period"):
             object.__setattr__(self, name, check_int(getattr(self, name), name, o, low=1))
+        for name in ("shear_frame_period", "shear_log_period"):
+            object.__setattr__(self, name, check_int(getattr(self, name), name, o, low=1, allow_none=True))
         for name in ("gsd", "log"):
             v = getattr(self, name)
             if not isinstance(v, str) or not v or "/" in v or "\\" in v:

@@ -11,7 +11,9 @@ graphs whose path counts pass 2**63 (long ladders of diamonds, large grids) stay
 correct to rounding; they would overflow in int64 and are exact in float64 up to
 2**53 and to 1 ulp per operation beyond.
 
-The numba kernel splits the sources into ``n_chunks`` strided chunks (chunk c
+The numba kernel records the shortest-path DAG during the BFS (the in-edges of each
+particle, stored in its own CSR row), so the dependency pass touches only DAG edges.
+It splits the sources into ``n_chunks`` strided chunks (chunk c
 takes sources c, c + n_chunks, ...), runs one chunk per parallel iteration with
 its own BFS work arrays and its own accumulator row, and sums the rows at the end.
 """
@@ -23,6 +25,9 @@ from collections import deque
 import numpy as np
 
 _NUMBA_KERNELS = None
+
+#: below this many edge visits (sources x directed edges) the kernel runs serially
+SERIAL_WORK = 2_000_000
 
 
 def _kernels():
@@ -38,7 +43,12 @@ def _kernels():
         dist = np.full(n, -1, dtype=np.int32)
         sigma = np.zeros(n, dtype=np.float64)
         delta = np.zeros(n, dtype=np.float64)
-        order = np.empty(n, dtype=np.int32)
+        order = np.empty(n + 1, dtype=indices.dtype)
+        # predecessor edges of w (its shortest-path DAG in-edges) at slots indptr[w] .. indptr[w] + npred[w]:
+        # the predecessor particle and the bond
+        npred = np.zeros(n, dtype=np.int32)
+        pred_v = np.empty(len(indices), dtype=indices.dtype)
+        pred_e = np.empty(len(indices), dtype=bond_index.dtype)
         for t in range(c, len(sources), n_chunks):
             s = sources[t]
             order[0] = s
@@ -52,30 +62,36 @@ def _kernels():
                 dv = dist[v] + 1
                 sv = sigma[v]
                 for p in range(indptr[v], indptr[v + 1]):
+                    # branch-free: the outcome (new, another predecessor, neither) is unpredictable.
+                    # Writes for "neither" land in w's unused predecessor slots (a neighbour writes
+                    # into w's row at most once, so the slot index stays below indptr[w + 1]).
                     w = indices[p]
                     dw = dist[w]
-                    if dw < 0:
-                        dist[w] = dv
-                        sigma[w] = sv
-                        order[tail] = w
-                        tail += 1
-                    elif dw == dv:
-                        sigma[w] += sv
+                    new = dw < 0
+                    hit = new | (dw == dv)
+                    dist[w] = dv if new else dw
+                    order[tail] = w
+                    tail += np.int64(new)
+                    sigma[w] += sv if hit else 0.0
+                    q = indptr[w] + npred[w]
+                    pred_v[q] = v
+                    pred_e[q] = bond_index[p]
+                    npred[w] += np.int32(hit)
             for q in range(tail - 1, 0, -1):
                 w = order[q]
                 coeff = (1.0 + delta[w]) / sigma[w]
-                dprev = dist[w] - 1
-                for p in range(indptr[w], indptr[w + 1]):
-                    v = indices[p]
-                    if dist[v] == dprev:
-                        x = sigma[v] * coeff
-                        acc[bond_index[p]] += x
-                        delta[v] += x
+                base = indptr[w]
+                for r in range(base, base + npred[w]):
+                    v = pred_v[r]
+                    x = sigma[v] * coeff
+                    acc[pred_e[r]] += x
+                    delta[v] += x
             for q in range(tail):
                 w = order[q]
                 dist[w] = -1
                 sigma[w] = 0.0
                 delta[w] = 0.0
+                npred[w] = 0
 
     @nb.njit(cache=True, parallel=True, nogil=True)
     def brandes(indptr, indices, bond_index, sources, n_bonds, n_chunks):
@@ -87,7 +103,13 @@ def _kernels():
             out += acc[c]
         return out
 
-    _NUMBA_KERNELS = {"brandes": brandes}
+    @nb.njit(cache=True, nogil=True)
+    def brandes_serial(indptr, indices, bond_index, sources, n_bonds):
+        acc = np.zeros(n_bonds, dtype=np.float64)
+        _one_chunk(indptr, indices, bond_index, sources, 0, 1, acc)
+        return acc
+
+    _NUMBA_KERNELS = {"brandes": brandes, "brandes_serial": brandes_serial}
     return _NUMBA_KERNELS
 
 
@@ -98,14 +120,12 @@ def brandes_numba(indptr, indices, bond_index, sources, n_bonds: int, n_chunks: 
     n_chunks = max(1, min(int(n_chunks), len(sources)))
     if len(sources) == 0 or n_bonds == 0:
         return np.zeros(n_bonds, dtype=np.float64)
-    return _kernels()["brandes"](
-        np.asarray(indptr, np.int64),
-        np.asarray(indices, itype),
-        np.asarray(bond_index, itype),
-        np.asarray(sources, np.int64),
-        int(n_bonds),
-        n_chunks,
-    )
+    args = (np.asarray(indptr, np.int64), np.asarray(indices, itype), np.asarray(bond_index, itype),
+            np.asarray(sources, np.int64), int(n_bonds))
+    # small jobs run serially: waking the thread pool costs more than they do
+    if n_chunks == 1 or len(sources) * len(indices) < SERIAL_WORK:
+        return _kernels()["brandes_serial"](*args)
+    return _kernels()["brandes"](*args, n_chunks)
 
 
 def brandes_python(indptr, indices, bond_index, sources, n_bonds: int, n_chunks: int = 1) -> np.ndarray:

@@ -15,146 +15,141 @@ from __future__ import annotations
 
 import numpy as np
 
-_NUMBA_KERNELS = None
+import numba as nb  # noqa: E402  (importing numba compiles nothing; kernels compile on first call, cached on disk)
+
+@nb.njit(cache=True, nogil=True)
+def _minimg(d, periodic):
+    for k in range(3):
+        if periodic[k]:
+            d[k] -= np.rint(d[k])
+
+@nb.njit(cache=True, parallel=True, nogil=True)
+def cell_pairs(s, matrix, periodic, ncell, lo, span, rcut, radii, delta):
+    n = s.shape[0]
+    cell_of = np.empty(n, dtype=np.int64)
+    n0, n1, n2 = ncell[0], ncell[1], ncell[2]
+    ntot = n0 * n1 * n2
+    # cell coordinates per particle
+    cidx = np.empty((n, 3), dtype=np.int64)
+    for p in nb.prange(n):
+        for k in range(3):
+            u = (s[p, k] - lo[k]) / span[k]
+            if periodic[k]:
+                u -= np.floor(u)
+            c = np.int64(u * ncell[k])
+            if c < 0:
+                c = 0
+            if c >= ncell[k]:
+                c = ncell[k] - 1
+            cidx[p, k] = c
+        cell_of[p] = (cidx[p, 0] * n1 + cidx[p, 1]) * n2 + cidx[p, 2]
+    # counting sort of particles by cell
+    counts = np.zeros(ntot + 1, dtype=np.int64)
+    for p in range(n):
+        counts[cell_of[p] + 1] += 1
+    for c in range(ntot):
+        counts[c + 1] += counts[c]
+    start = counts.copy()
+    order = np.empty(n, dtype=np.int64)
+    fill = counts[:-1].copy()
+    for p in range(n):
+        c = cell_of[p]
+        order[fill[c]] = p
+        fill[c] += 1
+    # particle data in cell order, for memory locality in the pair loop
+    ss = np.empty((n, 3), dtype=np.float64)
+    rs = np.empty(n, dtype=np.float64)
+    cs = np.empty((n, 3), dtype=np.int64)
+    for t in nb.prange(n):
+        q = order[t]
+        for k in range(3):
+            ss[t, k] = s[q, k]
+            cs[t, k] = cidx[q, k]
+        rs[t] = radii[q]
+    r2max = rcut * rcut
+    # neighbour cell offsets along each axis, deduplicated when an axis has < 3 cells
+    nper = np.zeros(n, dtype=np.int64)
+    for pass_ in range(2):
+        if pass_ == 1:
+            offs = np.zeros(n + 1, dtype=np.int64)
+            for p in range(n):
+                offs[p + 1] = offs[p] + nper[p]
+            total = offs[n]
+            out_i = np.empty(total, dtype=np.int64)
+            out_j = np.empty(total, dtype=np.int64)
+            out_v = np.empty((total, 3), dtype=np.float64)
+            out_h = np.empty(total, dtype=np.float64)
+        for p in nb.prange(n):
+            cnt = 0
+            if pass_ == 1:
+                pos = offs[p]
+            d = np.empty(3, dtype=np.float64)
+            seen = np.empty(27, dtype=np.int64)
+            nseen = 0
+            for a in range(-1, 2):
+                ca = cs[p, 0] + a
+                if periodic[0]:
+                    ca = ca % n0
+                elif ca < 0 or ca >= n0:
+                    continue
+                for b in range(-1, 2):
+                    cb = cs[p, 1] + b
+                    if periodic[1]:
+                        cb = cb % n1
+                    elif cb < 0 or cb >= n1:
+                        continue
+                    for e in range(-1, 2):
+                        ce = cs[p, 2] + e
+                        if periodic[2]:
+                            ce = ce % n2
+                        elif ce < 0 or ce >= n2:
+                            continue
+                        c = (ca * n1 + cb) * n2 + ce
+                        dup = False
+                        for t in range(nseen):
+                            if seen[t] == c:
+                                dup = True
+                                break
+                        if dup:
+                            continue
+                        seen[nseen] = c
+                        nseen += 1
+                        for q in range(max(start[c], p + 1), start[c + 1]):
+                            for k in range(3):
+                                d[k] = ss[q, k] - ss[p, k]
+                            _minimg(d, periodic)
+                            x = matrix[0, 0] * d[0] + matrix[0, 1] * d[1] + matrix[0, 2] * d[2]
+                            y = matrix[1, 1] * d[1] + matrix[1, 2] * d[2]
+                            z = matrix[2, 2] * d[2]
+                            r2 = x * x + y * y + z * z
+                            if r2 > r2max:
+                                continue
+                            h = np.sqrt(r2) - rs[p] - rs[q]
+                            if h > delta:
+                                continue
+                            if pass_ == 1:
+                                op, oq = order[p], order[q]
+                                sg = 1.0
+                                if op > oq:
+                                    op, oq = oq, op
+                                    sg = -1.0
+                                out_i[pos] = op
+                                out_j[pos] = oq
+                                out_v[pos, 0] = sg * x
+                                out_v[pos, 1] = sg * y
+                                out_v[pos, 2] = sg * z
+                                out_h[pos] = h
+                                pos += 1
+                            cnt += 1
+            if pass_ == 0:
+                nper[p] = cnt
+    return out_i, out_j, out_v, out_h
+
 
 
 def _kernels():
-    """Compile (once, lazily, cached on disk) and return the numba kernels."""
-    global _NUMBA_KERNELS
-    if _NUMBA_KERNELS is not None:
-        return _NUMBA_KERNELS
-    import numba as nb
-
-    @nb.njit(cache=True, nogil=True)
-    def _minimg(d, periodic):
-        for k in range(3):
-            if periodic[k]:
-                d[k] -= np.rint(d[k])
-
-    @nb.njit(cache=True, parallel=True, nogil=True)
-    def cell_pairs(s, matrix, periodic, ncell, lo, span, rcut, radii, delta):
-        n = s.shape[0]
-        cell_of = np.empty(n, dtype=np.int64)
-        n0, n1, n2 = ncell[0], ncell[1], ncell[2]
-        ntot = n0 * n1 * n2
-        # cell coordinates per particle
-        cidx = np.empty((n, 3), dtype=np.int64)
-        for p in nb.prange(n):
-            for k in range(3):
-                u = (s[p, k] - lo[k]) / span[k]
-                if periodic[k]:
-                    u -= np.floor(u)
-                c = np.int64(u * ncell[k])
-                if c < 0:
-                    c = 0
-                if c >= ncell[k]:
-                    c = ncell[k] - 1
-                cidx[p, k] = c
-            cell_of[p] = (cidx[p, 0] * n1 + cidx[p, 1]) * n2 + cidx[p, 2]
-        # counting sort of particles by cell
-        counts = np.zeros(ntot + 1, dtype=np.int64)
-        for p in range(n):
-            counts[cell_of[p] + 1] += 1
-        for c in range(ntot):
-            counts[c + 1] += counts[c]
-        start = counts.copy()
-        order = np.empty(n, dtype=np.int64)
-        fill = counts[:-1].copy()
-        for p in range(n):
-            c = cell_of[p]
-            order[fill[c]] = p
-            fill[c] += 1
-        # particle data in cell order, for memory locality in the pair loop
-        ss = np.empty((n, 3), dtype=np.float64)
-        rs = np.empty(n, dtype=np.float64)
-        cs = np.empty((n, 3), dtype=np.int64)
-        for t in nb.prange(n):
-            q = order[t]
-            for k in range(3):
-                ss[t, k] = s[q, k]
-                cs[t, k] = cidx[q, k]
-            rs[t] = radii[q]
-        r2max = rcut * rcut
-        # neighbour cell offsets along each axis, deduplicated when an axis has < 3 cells
-        nper = np.zeros(n, dtype=np.int64)
-        for pass_ in range(2):
-            if pass_ == 1:
-                offs = np.zeros(n + 1, dtype=np.int64)
-                for p in range(n):
-                    offs[p + 1] = offs[p] + nper[p]
-                total = offs[n]
-                out_i = np.empty(total, dtype=np.int64)
-                out_j = np.empty(total, dtype=np.int64)
-                out_v = np.empty((total, 3), dtype=np.float64)
-                out_h = np.empty(total, dtype=np.float64)
-            for p in nb.prange(n):
-                cnt = 0
-                if pass_ == 1:
-                    pos = offs[p]
-                d = np.empty(3, dtype=np.float64)
-                seen = np.empty(27, dtype=np.int64)
-                nseen = 0
-                for a in range(-1, 2):
-                    ca = cs[p, 0] + a
-                    if periodic[0]:
-                        ca = ca % n0
-                    elif ca < 0 or ca >= n0:
-                        continue
-                    for b in range(-1, 2):
-                        cb = cs[p, 1] + b
-                        if periodic[1]:
-                            cb = cb % n1
-                        elif cb < 0 or cb >= n1:
-                            continue
-                        for e in range(-1, 2):
-                            ce = cs[p, 2] + e
-                            if periodic[2]:
-                                ce = ce % n2
-                            elif ce < 0 or ce >= n2:
-                                continue
-                            c = (ca * n1 + cb) * n2 + ce
-                            dup = False
-                            for t in range(nseen):
-                                if seen[t] == c:
-                                    dup = True
-                                    break
-                            if dup:
-                                continue
-                            seen[nseen] = c
-                            nseen += 1
-                            for q in range(max(start[c], p + 1), start[c + 1]):
-                                for k in range(3):
-                                    d[k] = ss[q, k] - ss[p, k]
-                                _minimg(d, periodic)
-                                x = matrix[0, 0] * d[0] + matrix[0, 1] * d[1] + matrix[0, 2] * d[2]
-                                y = matrix[1, 1] * d[1] + matrix[1, 2] * d[2]
-                                z = matrix[2, 2] * d[2]
-                                r2 = x * x + y * y + z * z
-                                if r2 > r2max:
-                                    continue
-                                h = np.sqrt(r2) - rs[p] - rs[q]
-                                if h > delta:
-                                    continue
-                                if pass_ == 1:
-                                    op, oq = order[p], order[q]
-                                    sg = 1.0
-                                    if op > oq:
-                                        op, oq = oq, op
-                                        sg = -1.0
-                                    out_i[pos] = op
-                                    out_j[pos] = oq
-                                    out_v[pos, 0] = sg * x
-                                    out_v[pos, 1] = sg * y
-                                    out_v[pos, 2] = sg * z
-                                    out_h[pos] = h
-                                    pos += 1
-                                cnt += 1
-                if pass_ == 0:
-                    nper[p] = cnt
-        return out_i, out_j, out_v, out_h
-
-    _NUMBA_KERNELS = {"cell_pairs": cell_pairs}
-    return _NUMBA_KERNELS
+    """The numba kernels (module level so that numba's on-disk cache is reused across processes)."""
+    return {"cell_pairs": cell_pairs}
 
 
 def _fractional_setup(s, periodic):

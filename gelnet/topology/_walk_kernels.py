@@ -35,78 +35,12 @@ _NUMBA = None
 
 
 def _kernels():
-    """Compile (once, lazily, cached on disk) and return the numba walk kernel."""
+    """Import (once, lazily) the numba kernel; compiled on first call and cached on disk."""
     global _NUMBA
-    if _NUMBA is not None:
-        return _NUMBA
-    import numba as nb
+    if _NUMBA is None:
+        from ._walk_numba import walks
 
-    GOLDEN = np.uint64(_GOLDEN)
-    WALK_MULT = np.uint64(_WALK_MULT)
-    M1 = np.uint64(_M1)
-    M2 = np.uint64(_M2)
-    S30 = np.uint64(30)
-    S27 = np.uint64(27)
-    S31 = np.uint64(31)
-    S11 = np.uint64(11)
-
-    @nb.njit(cache=True, nogil=True, inline="always")
-    def _mix(z):
-        z = (z ^ (z >> S30)) * M1
-        z = (z ^ (z >> S27)) * M2
-        return z ^ (z >> S31)
-
-    @nb.njit(cache=True, nogil=True, inline="always")
-    def _is_neighbor(indptr, indices, t, x):
-        lo = indptr[t]
-        hi = indptr[t + 1]
-        while lo < hi:
-            mid = (lo + hi) >> 1
-            if indices[mid] < x:
-                lo = mid + 1
-            else:
-                hi = mid
-        return lo < indptr[t + 1] and indices[lo] == x
-
-    @nb.njit(cache=True, parallel=True, nogil=True)
-    def walks(indptr, indices, starts, walk_length, key, inv_p, inv_q, second_order):
-        nw = starts.shape[0]
-        out = np.full((nw, walk_length), -1, dtype=np.int64)
-        amax = max(inv_p, 1.0, inv_q)
-        for w in nb.prange(nw):
-            state = key ^ (np.uint64(w) * WALK_MULT)
-            v = starts[w]
-            out[w, 0] = v
-            t = np.int64(-1)
-            for s in range(1, walk_length):
-                a = indptr[v]
-                d = indptr[v + 1] - a
-                if d == 0:
-                    break
-                while True:
-                    state = state + GOLDEN
-                    z = _mix(state)
-                    u = np.float64(z >> S11) * _TO_UNIT
-                    x = indices[a + np.int64(u * d)]
-                    if not second_order or t < 0:
-                        break
-                    if x == t:
-                        alpha = inv_p
-                    elif _is_neighbor(indptr, indices, t, x):
-                        alpha = 1.0
-                    else:
-                        alpha = inv_q
-                    state = state + GOLDEN
-                    z = _mix(state)
-                    u = np.float64(z >> S11) * _TO_UNIT
-                    if u * amax < alpha:
-                        break
-                out[w, s] = x
-                t = v
-                v = x
-        return out
-
-    _NUMBA = walks
+        _NUMBA = walks
     return _NUMBA
 
 

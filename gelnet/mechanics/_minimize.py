@@ -1,0 +1,375 @@
+"""FIRE energy minimisation of a frame under a pair potential, with free (or fixed) bonds."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .._validation import check_choice, check_float, check_int
+from ..errors import InvalidInputError, NotConvergedError
+from ..frame import as_frame, require_particles
+from ._potentials import PairPotential, SumPotential, check_potential
+
+__all__ = ["minimize", "MinimizeResult", "lowest_eigenvalues"]
+
+_FIRE = dict(n_delay=5, f_inc=1.1, f_dec=0.5, alpha0=0.25, f_alpha=0.99)
+
+
+@dataclass(frozen=True, eq=False)
+class MinimizeResult:
+    """Result of :func:`minimize`.
+
+    Attributes
+    ----------
+    frame : Frame
+        The minimised configuration (positions wrapped into the box; images updated when
+        the input had images).
+    converged : bool
+        max_i |F_i| <= fmax.
+    max_force : float
+        Final largest force norm.
+    energy : float
+        Final total energy.
+    n_steps, n_rebuilds : int
+        FIRE steps and neighbour-list rebuilds.
+    eigenvalues : (k,) ndarray
+        The k lowest eigenvalues of the Hessian of the total energy at the result
+        (empty if ``eigenvalues=0``). The three translations give zeros; floppy modes more.
+    n_negative : int
+        Eigenvalues below ``-eig_tol * mean|diag H|`` (a minimum has none).
+    seconds : float
+    """
+
+    frame: object = field(repr=False)
+    converged: bool
+    max_force: float
+    energy: float
+    n_steps: int
+    n_rebuilds: int
+    eigenvalues: np.ndarray = field(repr=False)
+    n_negative: int
+    seconds: float
+
+    @property
+    def is_minimum(self) -> bool:
+        """Converged and no eigenvalue below the tolerance."""
+        return self.converged and self.n_negative == 0
+
+    def to_dataframe(self):
+        import pandas as pd
+
+        return pd.DataFrame(
+            [
+                {
+                    "converged": self.converged,
+                    "max_force": self.max_force,
+                    "energy": self.energy,
+                    "n_steps": self.n_steps,
+                    "n_rebuilds": self.n_rebuilds,
+                    "n_negative": self.n_negative,
+                    "lowest_eigenvalue": float(self.eigenvalues[0]) if len(self.eigenvalues) else np.nan,
+                    "seconds": self.seconds,
+                }
+            ]
+        )
+
+
+def _stiffness(terms, amax):
+    k = 0.0
+    for code, p0, p1, p2, _p3, _r in terms:
+        if code == 0:
+            u0 = p0 * amax if p2 else p0
+            k = max(k, 2 * p1 * p1 * u0)
+        else:
+            k = max(k, p0)
+    return k
+
+
+def _pairs(x, box, radii, gap):
+    from ..topology import _contact_kernels as K
+
+    s = box.fractional(x)
+    rcut = 2.0 * float(radii.max()) + gap
+    i, j, _, _ = K.cell_list_contacts(s, box.matrix, box.periodic, radii, gap, rcut)
+    return np.ascontiguousarray(i, dtype=np.int64), np.ascontiguousarray(j, dtype=np.int64)
+
+
+def minimize(
+    frame,
+    *,
+    potential: PairPotential,
+    repulsion: PairPotential | None = None,
+    network=None,
+    fmax: float = 1e-8,
+    max_steps: int = 200_000,
+    dt: float | None = None,
+    skin: float | None = None,
+    max_move: float | None = None,
+    method: str = "numba",
+    eigenvalues: int = 6,
+    eig_tol: float = 1e-8,
+    check: bool = True,
+) -> MinimizeResult:
+    r"""FIRE minimisation of E = sum over pairs of U(h) (+ a contact repulsion), bonds free to change.
+
+    Pairs interact when their gap is within the potential's ``range`` (``3/kappa`` for
+    ``Morse()``): the pair list is rebuilt from a cell list with a skin whenever a particle
+    has moved more than half of it, so bonds form and break during the quench. With
+    ``network=`` the bonds are fixed to that network's pairs instead.
+
+    Parameters
+    ----------
+    frame : Frame
+    potential : PairPotential, keyword-only
+        Built-in potentials (Morse, HarmonicSpring, HarmonicRepulsion and their sums) run in
+        the numba kernel; any other works with ``method="numpy"``.
+    repulsion : PairPotential, optional
+        Added to ``potential`` (e.g. ``HarmonicRepulsion(k=1e4)``); Morse alone is already
+        repulsive at overlap (stiffness 2 kappa^2 U0 at contact).
+    network : ContactNetwork, optional
+        Fixed bonds (no rebuilds); the potential's cutoff still applies.
+    fmax : float, default 1e-8
+        Convergence when max_i |F_i| <= fmax (absolute, energy / length).
+    max_steps : int, default 200000
+    dt : float, optional
+        Maximum FIRE time step (unit masses). Default ``0.25 / sqrt(k_max)`` with k_max the
+        largest pair stiffness; FIRE starts at dt / 10.
+    skin : float, optional
+        Neighbour-list skin (default 0.3 x range, at least 0.01 x the smallest radius).
+    max_move : float, optional
+        Largest displacement of any particle in one step (default skin / 4): the step is
+        scaled down when FIRE's velocity would move a particle further, which keeps quenches
+        of overlapping starts stable.
+    method : {"numba", "numpy"}
+        Force loop implementation; "numpy" is the reference.
+    eigenvalues : int, default 6
+        How many of the lowest Hessian eigenvalues to report (scipy eigsh in shift-invert
+        mode about a small negative shift; 0 skips).
+    eig_tol : float, default 1e-8
+        Relative tolerance (times mean |diag H|) below which an eigenvalue counts as negative.
+    check : bool, default True
+        Raise NotConvergedError when fmax is not reached in max_steps.
+
+    Returns
+    -------
+    MinimizeResult
+
+    Notes
+    -----
+    FIRE 2.0 (Guenole et al., Comput. Mater. Sci. 175, 109584 (2020)): semi-implicit
+    Euler, velocity mixing ``v <- (1 - alpha) v + alpha |v| F/|F|``, dt grows by 1.1 after 5
+    downhill steps up to ``dt``, halves (and v = 0, x backs off half a step) uphill.
+    Cost per step O(n_pairs); see docs/mechanics.md for 2k and 16k-particle timings.
+
+    Examples
+    --------
+    >>> import gelnet
+    >>> from gelnet.mechanics import Morse, minimize
+    >>> f = gelnet.Frame([[0, 0, 0], [2.02, 0, 0]], 1.0, gelnet.Box.cube(10))
+    >>> res = minimize(f, potential=Morse(D0=1.0, kappa=60.0), eigenvalues=0)
+    >>> round(float(res.frame.positions[1, 0] - res.frame.positions[0, 0]), 8)
+    2.0
+    """
+    t0 = time.perf_counter()
+    func = "minimize"
+    frame = as_frame(frame, func)
+    require_particles(frame, func)
+    check_potential(potential, func)
+    if repulsion is not None:
+        check_potential(repulsion, func)
+        total = SumPotential(potential, repulsion)
+    else:
+        total = potential
+    fmax = check_float(fmax, "fmax", func, low=0.0, low_inclusive=False)
+    max_steps = check_int(max_steps, "max_steps", func, low=0)
+    check_choice(method, "method", func, ("numba", "numpy"))
+    eigenvalues = check_int(eigenvalues, "eigenvalues", func, low=0)
+    eig_tol = check_float(eig_tol, "eig_tol", func, low=0.0)
+    box = frame.box
+    radii = np.ascontiguousarray(frame.radii)
+    terms = total._terms()
+    if method == "numba" and terms is None:
+        raise InvalidInputError(
+            f"minimize(method='numba') supports the built-in potentials only; got {total!r}. Use method='numpy'."
+        )
+    rng = total.range
+    if network is None and rng is None:
+        raise InvalidInputError(
+            "minimize with free bonds needs a potential with a finite range (e.g. Morse, or HarmonicSpring(cutoff=...)); "
+            "or pass network= to fix the bonds."
+        )
+    if network is not None and network.n_particles != frame.n_particles:
+        raise InvalidInputError(
+            f"The 'network' parameter of minimize has {network.n_particles} particles but the frame has {frame.n_particles}."
+        )
+    if terms is not None:
+        terms_arr = np.array(terms, dtype=np.float64).reshape(-1, 6)
+        kmax = _stiffness(terms, float(radii.max()))
+    else:
+        terms_arr = None
+        h_probe = np.array([0.0])
+        kmax = float(abs(total.derivatives(h_probe, radii.max(), radii.max())[2][0])) or 1.0
+    dt_max = check_float(dt, "dt", func, low=0.0, low_inclusive=False, allow_none=True)
+    if dt_max is None:
+        dt_max = 0.25 / np.sqrt(kmax)
+    if skin is None:
+        skin = max(0.3 * (rng or 0.0), 0.01 * float(radii.min()))
+    skin = check_float(skin, "skin", func, low=0.0, low_inclusive=False)
+    max_move = check_float(max_move, "max_move", func, low=0.0, low_inclusive=False, allow_none=True)
+    if max_move is None:
+        max_move = 0.25 * skin
+    x = np.array(frame.unwrapped_positions if frame.images is not None else frame.positions, dtype=np.float64)
+    v = np.zeros_like(x)
+    f = np.zeros_like(x)
+    state = np.array([dt_max / 10.0, _FIRE["alpha0"], 0.0, 0.0])
+    params = np.array(
+        [dt_max, dt_max * 1e-3, _FIRE["n_delay"], _FIRE["f_inc"], _FIRE["f_dec"], _FIRE["alpha0"], _FIRE["f_alpha"],
+         max_move]
+    )
+    matrix, inverse = np.ascontiguousarray(box.matrix), np.ascontiguousarray(box.inverse)
+    periodic = np.asarray(box.periodic, dtype=np.bool_)
+    n_rebuilds = 0
+    if network is not None:
+        pi, pj = np.ascontiguousarray(network.i, dtype=np.int64), np.ascontiguousarray(network.j, dtype=np.int64)
+        half_skin2 = np.inf
+    else:
+        half_skin2 = (0.5 * skin) ** 2
+    energy, fnow, converged = np.nan, np.inf, False
+    while True:
+        if network is None:
+            pi, pj = _pairs(x, box, radii, rng + skin)
+            n_rebuilds += 1
+        x_ref = x.copy()
+        budget = int(max_steps - state[3])
+        if method == "numba":
+            from ._fire_kernels import _kernels
+
+            status, energy, fnow = _kernels()["fire_chunk"](
+                x, v, f, state, pi, pj, radii, matrix, inverse, periodic, terms_arr, x_ref, half_skin2,
+                fmax * fmax, budget, params,
+            )
+        else:
+            status, energy, fnow = _fire_chunk_numpy(
+                x, v, f, state, pi, pj, radii, box, total, x_ref, half_skin2, fmax, budget, params
+            )
+        if status == 1:
+            converged = True
+            break
+        if status == 0:
+            break
+    n_steps = int(state[3])
+    if not converged and check:
+        raise NotConvergedError(
+            f"minimize did not converge in {n_steps} FIRE steps: max force {fnow:.3g} > fmax={fmax:g}. "
+            "Raise max_steps, loosen fmax, or pass check=False to get the last configuration."
+        )
+    wrapped, shifts = box.wrap(x, return_images=True)
+    images = None if frame.images is None else shifts
+    out = frame.replace(positions=wrapped, images=images, velocities=None)
+    evals = np.empty(0)
+    n_neg = 0
+    if eigenvalues:
+        from ..topology import ContactNetwork
+
+        if network is None:
+            ii, jj = _pairs(x, box, radii, rng)
+            net = ContactNetwork.from_edges(ii, jj, n_particles=out.n_particles)
+        else:
+            net = network
+        if net.n_bonds:
+            evals, scale = lowest_eigenvalues(out, potential=total, network=net, k=eigenvalues)
+            n_neg = int((evals < -eig_tol * scale).sum())
+    return MinimizeResult(
+        frame=out,
+        converged=converged,
+        max_force=float(fnow),
+        energy=float(energy),
+        n_steps=n_steps,
+        n_rebuilds=n_rebuilds,
+        eigenvalues=evals,
+        n_negative=n_neg,
+        seconds=time.perf_counter() - t0,
+    )
+
+
+def lowest_eigenvalues(frame, *, potential, network, k=6):
+    """The ``k`` lowest eigenvalues of the Hessian of the bond energy and the scale mean|diag H|.
+
+    Shift-invert Lanczos (scipy eigsh) about ``-1e-6 mean|diag H|``; dense eigvalsh below 600 dofs.
+    """
+    import scipy.sparse as sp
+    import scipy.sparse.linalg as spla
+
+    from ._elastic import hessian
+
+    H = hessian(frame, potential=potential, network=network)
+    m = H.shape[0]
+    scale = float(np.abs(H.diagonal()).mean()) or 1.0
+    k = min(k, m)
+    if m <= 600 or k >= m - 1:
+        return np.linalg.eigvalsh(H.toarray())[:k], scale
+    sigma = -1e-6 * scale
+    K = (H - sigma * sp.eye_array(m, format="csr")).tocsc()
+    lu = spla.splu(K, permc_spec="COLAMD")
+    op = spla.LinearOperator((m, m), matvec=lu.solve, dtype=np.float64)
+    mu = spla.eigsh(op, k=k, which="LM", return_eigenvectors=False, tol=1e-8)
+    lam = np.sort(sigma + 1.0 / mu)
+    return lam, scale
+
+
+def _fire_chunk_numpy(x, v, f, state, i, j, radii, box, potential, x_ref, half_skin2, fmax, max_steps, params):
+    """Reference FIRE loop (same algorithm as the numba ``fire_chunk``), forces from potential.derivatives."""
+    dt_max, dt_min, n_delay, f_inc, f_dec, alpha0, f_alpha, max_move = params
+    dt, alpha, n_pos = state[0], state[1], state[2]
+
+    def forces(xx):
+        vec = box.minimum_image(xx[j] - xx[i])
+        r = np.sqrt(np.einsum("bk,bk->b", vec, vec))
+        h = r - radii[i] - radii[j]
+        U, dU, _ = potential.derivatives(h, radii[i], radii[j])
+        g = (dU / r)[:, None] * vec
+        out = np.zeros_like(xx)
+        np.add.at(out, i, g)
+        np.add.at(out, j, -g)
+        return out, float(np.sum(U))
+
+    ff, energy = forces(x)
+    f[:] = ff
+    steps, status = 0, 0
+    while True:
+        fnow = float(np.sqrt((f * f).sum(axis=1).max()))
+        if fnow <= fmax:
+            status = 1
+            break
+        if steps >= max_steps:
+            break
+        P = float((f * v).sum())
+        if P > 0:
+            n_pos += 1
+            if n_pos > n_delay:
+                dt = min(dt * f_inc, dt_max)
+                alpha *= f_alpha
+        else:
+            n_pos = 0
+            dt = max(dt * f_dec, dt_min)
+            alpha = alpha0
+            x -= 0.5 * dt * v
+            v[:] = 0.0
+        v += dt * f
+        vn, fn = np.sqrt((v * v).sum()), np.sqrt((f * f).sum())
+        mix = alpha * vn / fn if fn > 0 else 0.0
+        v *= 1.0 - alpha
+        v += mix * f
+        vmax = float(np.sqrt((v * v).sum(axis=1).max()))
+        x += (dt if vmax * dt <= max_move else max_move / vmax) * v
+        steps += 1
+        ff, energy = forces(x)
+        f[:] = ff
+        if ((x - x_ref) ** 2).sum(axis=1).max() > half_skin2:
+            status = 2
+            break
+    state[0], state[1], state[2] = dt, alpha, n_pos
+    state[3] += steps
+    return status, energy, fnow

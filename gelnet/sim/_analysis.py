@@ -1,0 +1,103 @@
+"""Quick gel diagnostics for runs: coordination, largest cluster, percolation across periodic faces."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..frame import as_frame
+
+__all__ = ["GelSummary", "gel_summary"]
+
+
+@dataclass(frozen=True)
+class GelSummary:
+    """Diagnostics of one frame.
+
+    Attributes
+    ----------
+    n_particles, n_bonds : int
+    mean_coordination : float
+        2 n_bonds / N.
+    largest_cluster_fraction : float
+        Share of particles in the largest connected component.
+    percolation_dimension : int
+        Rank (0-3) of the lattice vectors by which the largest cluster wraps onto itself: 3 means it
+        spans the periodic box in every direction (a space-spanning gel).
+    """
+
+    n_particles: int
+    n_bonds: int
+    mean_coordination: float
+    largest_cluster_fraction: float
+    percolation_dimension: int
+
+    @property
+    def percolates(self) -> bool:
+        """True when the largest cluster spans the box in all three directions."""
+        return self.percolation_dimension == 3
+
+    def to_dataframe(self):
+        import pandas as pd
+
+        d = dict(self.__dict__)
+        d["percolates"] = self.percolates
+        return pd.DataFrame([d])
+
+
+def gel_summary(frame, *, delta: float = 0.05) -> GelSummary:
+    r"""Mean coordination and percolation of the contact network ``h_ij <= delta`` of a frame.
+
+    Percolation is detected by unwrapping each connected component along a spanning tree
+    (breadth-first, following minimum-image bond vectors) and collecting, for every bond not in the
+    tree, the lattice vector ``n = round(M^{-1}(u_j - u_i - r_ij))`` by which its ends disagree; the
+    rank of those vectors is the number of independent directions in which the cluster is infinite.
+
+    Cost O(N + n_bonds) after the contact search.
+
+    Examples
+    --------
+    >>> import gelnet
+    >>> # a straight chain through a periodic box of 10 spheres of radius 1 percolates along x only
+    >>> pos = [[-9 + 2 * k, 0, 0] for k in range(10)]
+    >>> s = gel_summary(gelnet.Frame(pos, 1.0, gelnet.Box(20, 20, 20)), delta=0.01)
+    >>> s.mean_coordination, s.percolation_dimension
+    (2.0, 1)
+    """
+    from ..topology import contact_network
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import breadth_first_order, connected_components
+
+    frame = as_frame(frame, "gel_summary")
+    net = contact_network(frame, delta=delta)
+    n = frame.n_particles
+    i, j, vec = net.i, net.j, net.vectors
+    nb = len(i)
+    if nb == 0:
+        return GelSummary(n, 0, 0.0, 1.0 / max(n, 1), 0)
+    A = coo_matrix((np.ones(nb), (i, j)), shape=(n, n)).tocsr()
+    A = A + A.T
+    ncomp, lab = connected_components(A, directed=False)
+    sizes = np.bincount(lab)
+    big = int(np.argmax(sizes))
+    root = int(np.flatnonzero(lab == big)[0])
+    order, pred = breadth_first_order(A, root, directed=False, return_predecessors=True)
+    # bond vector lookup: r_j - r_i for (i, j); reversed edges get the negative
+    u = np.full((n, 3), np.nan)
+    u[root] = 0.0
+    key = {}
+    for b in range(nb):
+        key[(int(i[b]), int(j[b]))] = b
+    for p in order[1:]:
+        q = int(pred[p])
+        b = key.get((q, int(p)))
+        d = vec[b] if b is not None else -vec[key[(int(p), q)]]
+        u[p] = u[q] + d
+    inv = frame.box.inverse
+    inb = (lab[i] == big)
+    mism = (u[j[inb]] - u[i[inb]] - vec[inb]) @ inv.T
+    nvec = np.rint(mism)
+    nvec = nvec[np.any(nvec != 0, axis=1)]
+    rank = int(np.linalg.matrix_rank(nvec)) if len(nvec) else 0
+    return GelSummary(n, nb, 2.0 * nb / n, float(sizes[big]) / n, rank)

@@ -1,0 +1,82 @@
+"""``gelnet simulate``: run a scene from the command line."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+__all__ = ["main_simulate"]
+
+
+def _parser() -> argparse.ArgumentParser:
+    from ._scene import ENGINES, list_scenes
+
+    p = argparse.ArgumentParser(
+        prog="gelnet simulate",
+        description="Run a simulation scene (placement -> equilibration -> gelation -> [quench] -> [shear]) and write "
+        "HOOMD-schema GSD output, a log, checkpoints and scene.toml into a run directory.",
+    )
+    p.add_argument("--scene", default="demo",
+                   help=f"shipped scene name ({', '.join(list_scenes())}) or a path to a scene .toml (default: demo)")
+    p.add_argument("--out", default=None, help="run directory (default: runs/<scene name>-<run id>)")
+    p.add_argument("--engine", default=None, choices=ENGINES, help="override the scene's engine")
+    p.add_argument("--seed", type=int, default=None, help="override protocol.seed (changes the run id)")
+    p.add_argument("--quiet", action="store_true", help="no progress lines, only errors")
+    p.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
+    return p
+
+
+def main_simulate(argv: list[str] | None = None) -> int:
+    """Entry point of ``gelnet simulate``. Returns the process exit status.
+
+    Loads the scene (``--scene``), applies ``--seed``/``--engine``, runs it with progress and ETA on
+    stderr (unless ``--quiet``), then prints a summary of the last frame (colloids, mean coordination,
+    percolation) and the output paths on stdout. Exit status 0 on success, 2 on a usage or scene
+    error, 1 when the run fails.
+    """
+    from ..errors import GelnetError
+    from ._engine import run
+    from ._scene import load_scene
+
+    args = _parser().parse_args(argv)
+    try:
+        scene = load_scene(args.scene)
+        if args.seed is not None:
+            scene = scene.replace(**{"protocol.seed": args.seed})
+        if not args.quiet:
+            s = scene.system
+            print(f"[gelnet simulate] scene {scene.name!r} run {scene.run_id}: {s.n_small} small + {s.n_large} large "
+                  f"colloids, L = {s.L:g}, phi = {s.phi:g}, fidelity {scene.fidelity}", file=sys.stderr, flush=True)
+        result = run(scene, engine=args.engine, out=args.out, resume=args.resume, progress=not args.quiet)
+    except GelnetError as exc:
+        print(f"gelnet simulate: error: {exc}", file=sys.stderr)
+        return 2 if isinstance(exc, ValueError) else 1
+    if not args.quiet:
+        summary = _summary(result)
+        print(f"run {result.run_id}: {result.n_steps} steps in {result.wall_time:.1f} s "
+              f"({result.particle_steps_per_second:.3g} particle-steps/s)")
+        if summary is not None:
+            print(f"last frame: {summary.n_particles} colloids, mean coordination {summary.mean_coordination:.2f}, "
+                  f"largest cluster {100 * summary.largest_cluster_fraction:.1f} %, "
+                  f"percolates: {'yes' if summary.percolates else 'no'} ({summary.percolation_dimension}-D)")
+        print(f"trajectory: {result.trajectory}\nlog: {result.log}\nscene: {result.scene_file}")
+    return 0
+
+
+def _summary(result):
+    import gsd.hoomd
+    import numpy as np
+
+    from ..box import Box
+    from ..frame import Frame
+    from ._analysis import gel_summary
+    from ._scene import Scene
+
+    scene = Scene.from_toml(result.scene_file)
+    with gsd.hoomd.open(str(result.trajectory), "r") as t:
+        f = t[-1]
+    keep = np.isin(np.asarray(f.particles.types)[f.particles.typeid], ["S", "L"])
+    frame = Frame(f.particles.position[keep].astype(np.float64), f.particles.diameter[keep] / 2.0,
+                  Box(*f.configuration.box[:4]))
+    kappa = float(t_log_kappa) if (t_log_kappa := f.log.get("gelnet/kappa", [scene.interactions.kappa])[0]) else 60.0
+    return gel_summary(frame, delta=3.0 / kappa)

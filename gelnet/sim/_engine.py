@@ -1,0 +1,570 @@
+"""The embedded engine: set-up from a scene, the stage loop, GSD output, checkpoints and resume."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .._validation import check_choice
+from ..errors import GelnetError, InvalidInputError, MissingDependencyError
+from ._kernels_meta import (
+    NPRM, NTAB, P_CRANGE, P_DT, P_HMIN, P_KAPPA, P_KT, T_A, T_FC, T_GAMMA, T_LUB, T_LUBCUT, T_MCUT, T_MORSE, T_RCC,
+    T_RCD, T_RCUT,
+)
+from ._scene import ENGINES, Scene, load_scene
+
+__all__ = ["run", "SimulationResult", "SimulationError", "Stage", "stages", "build_system", "pair_table"]
+
+CHECKPOINT = "checkpoint.npz"
+SCENE_FILE = "scene.toml"
+STATUS_FILE = "run.json"
+SKIN = 0.4
+_CHECKPOINT_VERSION = 1
+
+
+class SimulationError(GelnetError, RuntimeError):
+    """A run cannot start or continue (existing output, mismatched checkpoint, unstable integration)."""
+
+
+class _Killed(Exception):
+    """Raised by the private ``_kill_at`` hook to simulate a kill between checkpoints (tests)."""
+
+
+@dataclass(frozen=True)
+class Stage:
+    """One stage of a protocol as the engine runs it."""
+
+    name: str
+    n_steps: int
+    kT: float
+    D0: float
+    kappa: float
+    rate: float
+
+
+def stages(scene: Scene) -> list[Stage]:
+    """The protocol as a list of stages: equilibrate (D0 = 0), gelate, [quench], [shear]."""
+    p, ia = scene.protocol, scene.interactions
+    dt = p.dt
+    kT, kappa = ia.kT, ia.kappa
+    D0_kT = ia.D0_kT
+    out = [
+        Stage("equilibrate", int(round(p.equilibrate / dt)), kT, 0.0, kappa, 0.0),
+        Stage("gelate", int(round(p.gelate / dt)), kT, D0_kT * kT, kappa, 0.0),
+    ]
+    if p.quench is not None:
+        kT = p.quench.kT if p.quench.kT is not None else kT
+        kappa = p.quench.kappa if p.quench.kappa is not None else kappa
+        out.append(Stage("quench", int(round(p.quench.time / dt)), kT, D0_kT * ia.kT, kappa, 0.0))
+    if p.shear is not None:
+        kappa = p.shear.kappa if p.shear.kappa is not None else kappa
+        rate = scene.shear_rate
+        out.append(Stage("shear", int(math.ceil(p.shear.strain / (rate * dt) - 1e-9)), kT, D0_kT * ia.kT, kappa, rate))
+    return out
+
+
+def build_system(scene: Scene) -> dict:
+    """Types, radii, masses and Stokes frictions of the scene's particles (before placement).
+
+    Returns a dict with ``types`` (names), ``typ`` (N,) int64, ``radii``, ``mass``, ``zeta`` (N,) float64 and
+    ``n_colloids``. Colloids come first (small, then large), solvent beads ("W") last.
+    """
+    sy, ia = scene.system, scene.interactions
+    ns, nl = sy.n_small, sy.n_large
+    types = ["S", "L"]
+    typ = np.r_[np.zeros(ns, np.int64), np.ones(nl, np.int64)]
+    a_type = [sy.a_small, sy.a_large]
+    nw = 0
+    if scene.fidelity == "explicit":
+        types.append("W")
+        v_col = 4 / 3 * math.pi * (ns * sy.a_small**3 + nl * sy.a_large**3)
+        nw = int(round(sy.rho * (sy.volume - v_col)))
+        typ = np.r_[typ, np.full(nw, 2, np.int64)]
+        a_type.append(0.0)
+    radii = np.asarray(a_type)[typ]
+    mass = np.where(typ == 2, sy.solvent_mass, sy.rho * 4 / 3 * np.pi * radii**3)
+    if scene.fidelity == "implicit":
+        zeta = 6 * np.pi * ia.eta0 * radii
+    else:
+        zeta = np.zeros(len(typ))
+    return {"types": types, "typ": typ, "radii": radii.astype(np.float64), "mass": mass.astype(np.float64),
+            "zeta": zeta.astype(np.float64), "n_colloids": ns + nl, "a_type": np.asarray(a_type)}
+
+
+def pair_table(scene: Scene, stage: Stage) -> tuple[np.ndarray, np.ndarray]:
+    """The (NTAB, T, T) pair table and (NPRM,) scalars of a stage (see _kernels for the layout)."""
+    sy, ia = scene.system, scene.interactions
+    explicit = scene.fidelity == "explicit"
+    a = [sy.a_small, sy.a_large] + ([0.0] if explicit else [])
+    nt = len(a)
+    tab = np.zeros((NTAB, nt, nt))
+    rc = ia.dpd_rc
+    for ti in range(nt):
+        for tj in range(nt):
+            ai, aj = a[ti], a[tj]
+            colloid_pair = ai > 0 and aj > 0
+            cuts = [0.0]
+            if colloid_pair:
+                if ia.morse and stage.D0 > 0:
+                    tab[T_MORSE, ti, tj] = stage.D0 * (ai + aj) / 2
+                    tab[T_MCUT, ti, tj] = ia.morse_cutoff / stage.kappa
+                    cuts.append(tab[T_MCUT, ti, tj])
+                if ia.contact and ia.contact_fc_kT > 0:
+                    tab[T_FC, ti, tj] = ia.contact_fc_kT * ia.kT * ((ai + aj) / 2) ** 3
+                    cuts.append(ia.contact_range)
+                if ia.lubrication:
+                    tab[T_LUB, ti, tj] = 3 * np.pi / 8 * ia.eta0 * (ai + aj) ** 2
+                    tab[T_LUBCUT, ti, tj] = ia.lubrication_cutoff
+                    cuts.append(ia.lubrication_cutoff)
+                if ia.dpd and ia.dpd_gamma > 0:
+                    tab[T_GAMMA, ti, tj] = ia.dpd_gamma
+                    tab[T_RCD, ti, tj] = rc
+                    cuts.append(rc)
+            elif ia.dpd:
+                ac = max(ai, aj)  # 0 for solvent-solvent
+                rsc = (rc**3 + ac**3) ** (1 / 3)
+                hc = rsc - ac  # cutoff on h: r_c for W-W, r_sc - a for colloid-W
+                tab[T_A, ti, tj] = ia.dpd_A_kT * stage.kT / rsc
+                tab[T_RCC, ti, tj] = hc
+                tab[T_GAMMA, ti, tj] = ia.dpd_gamma
+                tab[T_RCD, ti, tj] = hc
+                cuts.append(hc)
+            tab[T_RCUT, ti, tj] = max(cuts)
+    prm = np.zeros(NPRM)
+    prm[P_KAPPA] = stage.kappa
+    prm[P_CRANGE] = ia.contact_range
+    prm[P_HMIN] = ia.lubrication_hmin
+    prm[P_KT] = stage.kT
+    prm[P_DT] = scene.protocol.dt
+    return tab, prm
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """What a finished run produced.
+
+    Attributes
+    ----------
+    run_id : str
+    directory, trajectory, log, scene_file : pathlib.Path
+    n_particles, n_colloids, n_steps : int
+    wall_time : float
+        Seconds of this invocation (a resumed run counts only the resumed part).
+    particle_steps_per_second : float
+    resumed : bool
+    """
+
+    run_id: str
+    directory: Path
+    trajectory: Path
+    log: Path
+    scene_file: Path
+    n_particles: int
+    n_colloids: int
+    n_steps: int
+    wall_time: float
+    particle_steps_per_second: float
+    resumed: bool
+
+    def to_dataframe(self):
+        import pandas as pd
+
+        return pd.DataFrame([{k: (str(v) if isinstance(v, Path) else v) for k, v in self.__dict__.items()}])
+
+
+# ---------------------------------------------------------------------- GSD helpers
+def _open_gsd(path, mode):
+    import gsd.hoomd
+
+    return gsd.hoomd.open(str(path), mode)
+
+
+def _truncate_gsd(path: Path, n: int) -> None:
+    """Keep the first ``n`` frames of a GSD file (atomically); frames written after a checkpoint go."""
+    import gsd.hoomd
+
+    if not path.exists():
+        if n:
+            raise SimulationError(f"{path} is missing but the checkpoint records {n} frames in it.")
+        return
+    with gsd.hoomd.open(str(path), "r") as src:
+        if len(src) == n:
+            return
+        if len(src) < n:
+            raise SimulationError(f"{path} holds {len(src)} frames but the checkpoint records {n}; it was damaged.")
+        tmp = path.with_name(path.name + ".tmp")
+        with gsd.hoomd.open(str(tmp), "w") as dst:
+            for k in range(n):
+                dst.append(src[k])
+    os.replace(tmp, path)
+
+
+class _Run:
+    """Mutable state of one engine run (private)."""
+
+    def __init__(self, scene: Scene, out: Path, *, progress: bool, method: str):
+        self.scene = scene
+        self.out = out
+        self.progress = progress
+        self.method = method
+        self.sysd = build_system(scene)
+        self.stages = stages(scene)
+        self.dt = scene.protocol.dt
+        self.seed = scene.protocol.seed
+        n = len(self.sysd["typ"])
+        self.n = n
+        L = scene.system.L
+        self.box = np.array([L, L, L, 0.0])
+        self.state = np.zeros(6)  # strain, rate, strain_at_build, rebuilds, epot, flips
+        self.virial = np.zeros(6)
+        self.step = 0
+        self.stage_index = 0
+        self.n_frames = 0
+        self.n_logs = 0
+        self.pos = self.vel = self.force = self.image = self.disp = None
+        self.pi = self.pj = None
+        self.tab = self.prm = None
+        self.gsd = self.log = None
+        self.last_frame_step = -1
+        self.last_log_step = -1
+
+    # -------------------------------------------------------------- initial condition
+    def place(self):
+        from ._placement import random_placement
+
+        sc = self.scene
+        rng = np.random.default_rng(self.seed)
+        nc = self.sysd["n_colloids"]
+        L = sc.system.L
+        pos = np.empty((self.n, 3))
+        pos[:nc] = random_placement(L, self.sysd["radii"][:nc], min_gap=sc.system.min_gap, seed=rng)
+        if self.n > nc:
+            pos[nc:] = _place_solvent(pos[:nc], self.sysd["radii"][:nc], self.n - nc, L, rng)
+        m = self.sysd["mass"]
+        vel = rng.standard_normal((self.n, 3)) * np.sqrt(sc.interactions.kT / m)[:, None]
+        vel -= (m[:, None] * vel).sum(axis=0) / m.sum()
+        self.pos, self.vel = pos, vel
+        self.force = np.zeros((self.n, 3))
+        self.image = np.zeros((self.n, 3), dtype=np.int64)
+        self.disp = np.zeros((self.n, 3))
+
+    # -------------------------------------------------------------- kernels
+    def _k(self):
+        from . import _kernels
+
+        return _kernels
+
+    def enter_stage(self):
+        """Switch parameters to the current stage: new table, new pair list, fresh forces."""
+        st = self.stages[self.stage_index]
+        K = self._k()
+        self.tab, self.prm = pair_table(self.scene, st)
+        old_rate = self.state[1]
+        if st.rate != old_rate:
+            # the implicit solvent is taken to be in steady shear from the start: add the affine profile
+            self.vel[:, 0] += (st.rate - old_rate) * self.pos[:, 1]
+        self.state[1] = st.rate
+        self.pi, self.pj = K.build_pairs(self.pos, self.sysd["typ"], self.sysd["radii"], self.box, self.tab, SKIN)
+        self.disp[:] = 0.0
+        self.state[2] = self.state[0]
+        self.state[4] = K.compute_forces(self.pos, self.vel, self.sysd["typ"], self.sysd["radii"], self.sysd["zeta"],
+                                         self.pi, self.pj, self.box, self.tab, self.prm, st.rate, self.seed,
+                                         self.step, self.force, self.virial)
+
+    def advance(self, nsteps):
+        K = self._k()
+        s = self.sysd
+        self.pi, self.pj = K.run_steps(self.pos, self.vel, self.force, self.image, s["typ"], s["radii"], s["mass"],
+                                       s["zeta"], self.pi, self.pj, self.disp, self.box, self.tab, self.prm,
+                                       self.state, self.seed, self.step, nsteps, SKIN, self.virial)
+        self.step += nsteps
+        if not np.all(np.isfinite(self.pos[:4])) or not np.isfinite(self.state[4]):
+            raise SimulationError(
+                f"The integration became unstable at step {self.step} (non-finite positions or energy). "
+                "Lower protocol.dt or check the interactions."
+            )
+
+    # -------------------------------------------------------------- output
+    def pressure_tensor(self):
+        m = self.sysd["mass"]
+        u = self.vel.copy()
+        u[:, 0] -= self.state[1] * self.pos[:, 1]
+        k = np.einsum("i,ia,ib->ab", m, u, u)
+        V = self.box[0] * self.box[1] * self.box[2]
+        kin = np.array([k[0, 0], k[0, 1], k[0, 2], k[1, 1], k[1, 2], k[2, 2]])
+        ndof = max(3 * self.n - 3, 1)
+        T = float(np.einsum("i,ia,ia->", m, u, u) / ndof)
+        return (kin + self.virial) / V, T
+
+    def _log_dict(self):
+        P, T = self.pressure_tensor()
+        st = self.stages[min(self.stage_index, len(self.stages) - 1)]
+        return {
+            "md/compute/ThermodynamicQuantities/pressure_tensor": P.astype(np.float64),
+            "md/compute/ThermodynamicQuantities/pressure": np.array([(P[0] + P[3] + P[5]) / 3]),
+            "md/compute/ThermodynamicQuantities/kinetic_temperature": np.array([T]),
+            "md/compute/ThermodynamicQuantities/potential_energy": np.array([self.state[4]]),
+            "gelnet/strain": np.array([self.state[0]]),
+            "gelnet/shear_rate": np.array([self.state[1]]),
+            "gelnet/shear_stress": np.array([-P[1]]),
+            "gelnet/stage": np.array([self.stage_index], dtype=np.int64),
+            "gelnet/kappa": np.array([st.kappa]),
+            "gelnet/time": np.array([self.step * self.dt]),
+        }
+
+    def _gsd_frame(self, with_particles: bool):
+        import gsd.hoomd
+
+        f = gsd.hoomd.Frame()
+        f.configuration.step = int(self.step)
+        f.configuration.box = [self.box[0], self.box[1], self.box[2], self.box[3], 0.0, 0.0]
+        if with_particles:
+            s = self.sysd
+            f.particles.N = self.n
+            f.particles.types = list(s["types"])
+            f.particles.typeid = s["typ"].astype(np.uint32)
+            f.particles.diameter = (2 * s["radii"]).astype(np.float32)
+            f.particles.mass = s["mass"].astype(np.float32)
+            f.particles.position = self.pos.astype(np.float32)
+            f.particles.velocity = self.vel.astype(np.float32)
+            f.particles.image = self.image.astype(np.int32)
+        f.log = self._log_dict()
+        return f
+
+    def write_frame(self):
+        if self.last_frame_step == self.step:
+            return
+        self.gsd.append(self._gsd_frame(True))
+        self.n_frames += 1
+        self.last_frame_step = self.step
+
+    def write_log(self):
+        if self.last_log_step == self.step:
+            return
+        self.log.append(self._gsd_frame(False))
+        self.n_logs += 1
+        self.last_log_step = self.step
+
+    def checkpoint(self):
+        self.gsd.flush()
+        self.log.flush()
+        path = self.out / CHECKPOINT
+        tmp = self.out / (CHECKPOINT + ".tmp.npz")
+        np.savez(
+            tmp, version=_CHECKPOINT_VERSION, run_id=self.scene.run_id, pos=self.pos, vel=self.vel, force=self.force,
+            image=self.image, disp=self.disp, pi=self.pi, pj=self.pj, box=self.box, state=self.state,
+            virial=self.virial, step=self.step, stage_index=self.stage_index, n_frames=self.n_frames,
+            n_logs=self.n_logs, last_frame_step=self.last_frame_step, last_log_step=self.last_log_step,
+        )
+        # temp + os.replace: a killed process leaves either the old or the new checkpoint, never half of one
+        # (no fsync: it guards against power loss, not kills, and costs ~10 ms a call on network disks)
+        os.replace(tmp, path)
+
+    def restore(self):
+        path = self.out / CHECKPOINT
+        with np.load(path) as z:
+            if str(z["run_id"]) != self.scene.run_id:
+                raise SimulationError(
+                    f"The checkpoint in {self.out} belongs to run {z['run_id']}, not {self.scene.run_id}."
+                )
+            self.pos, self.vel, self.force = z["pos"].copy(), z["vel"].copy(), z["force"].copy()
+            self.image, self.disp = z["image"].copy(), z["disp"].copy()
+            self.pi, self.pj = z["pi"].copy(), z["pj"].copy()
+            self.box, self.state, self.virial = z["box"].copy(), z["state"].copy(), z["virial"].copy()
+            self.step, self.stage_index = int(z["step"]), int(z["stage_index"])
+            self.n_frames, self.n_logs = int(z["n_frames"]), int(z["n_logs"])
+            self.last_frame_step, self.last_log_step = int(z["last_frame_step"]), int(z["last_log_step"])
+        _truncate_gsd(self.out / self.scene.output.gsd, self.n_frames)
+        _truncate_gsd(self.out / self.scene.output.log, self.n_logs)
+        if self.stage_index < len(self.stages):
+            self.tab, self.prm = pair_table(self.scene, self.stages[self.stage_index])
+
+    # -------------------------------------------------------------- main loop
+    def loop(self, *, entered: bool, kill_at=None):
+        o = self.scene.output
+        total = sum(s.n_steps for s in self.stages)
+        t0 = time.perf_counter()
+        step0 = self.step
+        last_print = t0
+        stage_start = sum(s.n_steps for s in self.stages[: self.stage_index])
+        mid_stage = entered
+        while self.stage_index < len(self.stages):
+            st = self.stages[self.stage_index]
+            end = stage_start + st.n_steps
+            if not mid_stage:
+                self.enter_stage()
+            mid_stage = False
+            fp = o.shear_frame_period if (st.rate and o.shear_frame_period) else o.frame_period
+            lp = o.shear_log_period if (st.rate and o.shear_log_period) else o.log_period
+            while self.step < end:
+                nxt = min(end, _next_multiple(self.step, fp), _next_multiple(self.step, lp),
+                          _next_multiple(self.step, o.checkpoint_period), self.step + 5000)
+                self.advance(nxt - self.step)
+                if self.step % fp == 0:
+                    self.write_frame()
+                if self.step % lp == 0:
+                    self.write_log()
+                if self.step % o.checkpoint_period == 0 and self.step < end:
+                    self.checkpoint()
+                if kill_at is not None and self.step >= kill_at:
+                    raise _Killed(self.step)
+                now = time.perf_counter()
+                if self.progress and now - last_print > 2.0:
+                    last_print = now
+                    rate = (self.step - step0) / (now - t0)
+                    eta = (total - self.step) / max(rate, 1e-9)
+                    print(f"[gelnet simulate] {st.name:<11s} step {self.step:>9d}/{total} "
+                          f"{rate:8.0f} steps/s  ETA {_fmt_time(eta)}", file=sys.stderr, flush=True)
+            self.write_frame()
+            self.write_log()
+            self.stage_index += 1
+            stage_start = end
+            self.checkpoint()
+        return time.perf_counter() - t0, self.step - step0
+
+
+def _next_multiple(step, period):
+    return (step // period + 1) * period
+
+
+def _fmt_time(seconds):
+    seconds = int(max(seconds, 0))
+    return f"{seconds // 3600:d}:{seconds // 60 % 60:02d}:{seconds % 60:02d}"
+
+
+def _place_solvent(colloid_pos, colloid_radii, n, L, rng):
+    """Uniform solvent beads outside every colloid (rejection against a coarse check)."""
+    out = np.empty((0, 3))
+    from scipy.spatial import cKDTree
+
+    tree = cKDTree(colloid_pos + L / 2, boxsize=L) if len(colloid_pos) else None
+    amax = float(colloid_radii.max()) if len(colloid_radii) else 0.0
+    while len(out) < n:
+        trial = (rng.random((max(2 * (n - len(out)), 64), 3)) - 0.5) * L
+        if tree is not None:
+            ok = np.ones(len(trial), bool)
+            hits = tree.query_ball_point(np.mod(trial + L / 2, L), amax)
+            for k, h in enumerate(hits):
+                if h:
+                    d = colloid_pos[h] - trial[k]
+                    d -= L * np.rint(d / L)
+                    if np.any(np.sqrt((d * d).sum(1)) < colloid_radii[h]):
+                        ok[k] = False
+            trial = trial[ok]
+        out = np.vstack([out, trial])
+    return out[:n]
+
+
+def _default_out(scene: Scene) -> Path:
+    return Path("runs") / f"{scene.name}-{scene.run_id}"
+
+
+def run(scene, *, engine: str | None = None, out=None, resume: bool = False, progress: bool = False,
+        method: str = "numba", _kill_at: int | None = None) -> SimulationResult:
+    """Run a scene: place, equilibrate, gel, [quench], [shear]; write GSD, log and checkpoints.
+
+    Parameters
+    ----------
+    scene : Scene, dict, shipped scene name or path to a TOML file
+    engine : {"embedded", "lammps", "hoomd"} or None
+        Overrides ``scene.engine``. Only "embedded" runs in this version.
+    out : path or None
+        Run directory (default ``runs/<name>-<run_id>``). It receives scene.toml, the trajectory GSD
+        (HOOMD schema: types, typeid, diameter, mass, image, position, velocity; box with tilt; log
+        quantities ``md/compute/ThermodynamicQuantities/pressure_tensor`` and ``gelnet/strain``), the log GSD
+        (one row per ``log_period``), checkpoint.npz and run.json.
+    resume : bool
+        Continue from the directory's checkpoint (same run id required); frames written after that
+        checkpoint are dropped, and the run continues the same trajectory bit for bit. Without it an
+        existing run in ``out`` raises :class:`SimulationError`.
+    progress : bool
+        Print progress and ETA to stderr every ~2 s.
+
+    Returns
+    -------
+    SimulationResult
+
+    Notes
+    -----
+    Cost O(N) per step (Verlet pair list from a cell list, skin 0.4 a_S). See docs/sim.md for timings.
+
+    Examples
+    --------
+    >>> res = run({"name": "tiny", "system": {"L": 14.0}, "protocol": {"equilibrate": 0.01, "gelate": 0.01}},
+    ...           out=tmp_path / "tiny")  # doctest: +SKIP
+    """
+    scene = load_scene(scene)
+    engine = scene.engine if engine is None else engine
+    check_choice(engine, "engine", "gelnet.sim.run", ENGINES)
+    check_choice(method, "method", "gelnet.sim.run", ("numba",))
+    if engine != "embedded":
+        raise MissingDependencyError(
+            f"The {engine!r} engine is not available in this version of gelnet (planned: see docs/sim.md, "
+            "'What is left'). Use engine='embedded'."
+        )
+    out = _default_out(scene) if out is None else Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    ck = out / CHECKPOINT
+    r = _Run(scene, out, progress=progress, method=method)
+    if resume and ck.exists():
+        old = out / SCENE_FILE
+        if old.exists():
+            prev = Scene.from_toml(old)
+            if prev.run_id != scene.run_id:
+                raise SimulationError(
+                    f"{out} holds run {prev.run_id} ({prev.name}); this scene is run {scene.run_id}. "
+                    "Resume with the same scene, or choose another --out."
+                )
+        r.restore()
+        entered = r.step > sum(s.n_steps for s in r.stages[: r.stage_index])
+        r.gsd = _open_gsd(out / scene.output.gsd, "a")
+        r.log = _open_gsd(out / scene.output.log, "a")
+        resumed = True
+    else:
+        if ck.exists() or (out / scene.output.gsd).exists():
+            raise SimulationError(
+                f"{out} already holds a run. Pass resume=True (--resume) to continue or finish it, or choose another "
+                "out directory."
+            )
+        scene.write(out / SCENE_FILE)
+        r.place()
+        r.gsd = _open_gsd(out / scene.output.gsd, "w")
+        r.log = _open_gsd(out / scene.output.log, "w")
+        r.enter_stage()
+        r.write_frame()
+        r.write_log()
+        r.checkpoint()
+        entered = True
+        resumed = False
+    _write_status(out, scene, "running", r.step)
+    try:
+        wall, nsteps = r.loop(entered=entered, kill_at=_kill_at)
+    except _Killed:
+        r.gsd.flush()
+        r.log.flush()
+        raise
+    finally:
+        r.gsd.close()
+        r.log.close()
+    _write_status(out, scene, "complete", r.step, wall=wall)
+    return SimulationResult(
+        run_id=scene.run_id, directory=out, trajectory=out / scene.output.gsd, log=out / scene.output.log,
+        scene_file=out / SCENE_FILE, n_particles=r.n, n_colloids=r.sysd["n_colloids"], n_steps=r.step,
+        wall_time=wall, particle_steps_per_second=r.n * nsteps / max(wall, 1e-12), resumed=resumed,
+    )
+
+
+def _write_status(out: Path, scene: Scene, status: str, step: int, wall: float | None = None):
+    d = {"run_id": scene.run_id, "name": scene.name, "status": status, "step": int(step)}
+    if wall is not None:
+        d["wall_time_s"] = round(wall, 3)
+    tmp = out / (STATUS_FILE + ".tmp")
+    tmp.write_text(json.dumps(d, indent=1))
+    os.replace(tmp, out / STATUS_FILE)

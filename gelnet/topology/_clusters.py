@@ -1,0 +1,770 @@
+"""Topological clusters: node2vec -> UMAP -> Gaussian mixtures with BIC over k -> real-space validation."""
+
+from __future__ import annotations
+
+import time
+import warnings
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from .._validation import check_array, check_choice, check_float, check_int, check_rng
+from ..errors import InvalidInputError, MissingDependencyError, NotConvergedError
+from ._embedding import node_embedding
+from ._network import ContactNetwork
+
+__all__ = [
+    "Clusters",
+    "ValidationReport",
+    "clusters",
+    "gaussian_mixture_bic",
+    "validate_clusters",
+]
+
+_K_SEARCHES = ("golden", "coarse-to-fine", "exhaustive")
+
+#: Settings of the two presets; explicit arguments override them.
+PRESETS = {
+    "paper": dict(walks_per_node=20, walk_length=80, dimensions=128, window=10, epochs=5, umap_epochs=None, n_init=5),
+    "fast": dict(walks_per_node=10, walk_length=40, dimensions=64, window=10, epochs=1, umap_epochs=200, n_init=2),
+}
+
+#: Below this many particles in the largest connected component the pipeline does
+#: not run: the whole component becomes one cluster (see :func:`clusters`).
+MIN_NODES = 20
+
+
+# ----------------------------------------------------------------------------- results
+@dataclass(frozen=True, eq=False)
+class ValidationReport:
+    """What real-space validation changed.
+
+    Attributes
+    ----------
+    events : pandas.DataFrame
+        One row per piece of a disconnected cluster: ``pass``, ``cluster`` (label
+        before relabelling), ``cluster_size``, ``piece_size``, ``action`` ("kept",
+        "split" or "reassigned") and ``target`` (the cluster the piece ends in).
+    n_disconnected : int
+        Clusters found disconnected (over all passes).
+    n_reassigned : int
+        Particles moved to a neighbouring cluster.
+    n_new_clusters : int
+        Clusters created by splitting.
+    n_passes : int
+        Passes until every cluster was connected (the last pass changes nothing).
+    """
+
+    events: object
+    n_disconnected: int
+    n_reassigned: int
+    n_new_clusters: int
+    n_passes: int
+
+    def to_dataframe(self):
+        """The event table."""
+        return self.events.copy()
+
+
+@dataclass(frozen=True, eq=False)
+class Clusters:
+    """Result of :func:`clusters`.
+
+    Attributes
+    ----------
+    labels : (n_particles,) int64
+        Cluster of each particle, 0..k-1 ordered by decreasing size (ties: smallest
+        member first); -1 outside the largest connected component.
+    k : int
+        Number of clusters after real-space validation.
+    k_bic : int
+        Number of mixture components chosen by minimum BIC.
+    bic : pandas.DataFrame
+        Every k evaluated (columns ``k``, ``bic``, ``converged``), sorted by k: the BIC
+        curve of single-init fits (each k with its own seed, so the curve does not
+        depend on the search order).
+    bic_refit : float
+        BIC of the refit of ``k_bic`` with ``n_init`` initialisations.
+    nodes : (n_lcc,) int64
+        Particles of the largest connected component (rows of ``embedding``).
+    embedding : (n_lcc, umap_dims) float64 or None
+        UMAP coordinates (kept with ``keep_embedding=True``).
+    validation : ValidationReport
+    params : dict
+        The settings used (preset resolved) and the integer seeds passed to each stage.
+    timings : dict
+        Seconds per stage: walks, word2vec, umap, gmm, validation.
+    notes : tuple of str
+        Warnings raised inside third-party steps (UMAP, scikit-learn), recorded rather
+        than re-emitted, and the tiny-component fallback if it applied.
+    """
+
+    labels: np.ndarray
+    k: int
+    k_bic: int
+    bic: object
+    bic_refit: float
+    nodes: np.ndarray
+    embedding: np.ndarray | None
+    validation: ValidationReport
+    params: dict = field(default_factory=dict)
+    timings: dict = field(default_factory=dict)
+    notes: tuple = ()
+
+    @property
+    def bic_curve(self) -> np.ndarray:
+        """(m, 2) array of (k, BIC) for every k evaluated."""
+        return self.bic[["k", "bic"]].to_numpy(dtype=np.float64)
+
+    @property
+    def sizes(self) -> np.ndarray:
+        """(k,) particles per cluster."""
+        return np.bincount(self.labels[self.labels >= 0], minlength=self.k)
+
+    def to_dataframe(self):
+        """One row per particle: ``particle``, ``cluster`` (-1 outside the LCC), ``in_lcc``."""
+        import pandas as pd
+
+        return pd.DataFrame(
+            {"particle": np.arange(len(self.labels)), "cluster": self.labels, "in_lcc": self.labels >= 0}
+        )
+
+    def __repr__(self) -> str:
+        return f"Clusters(k={self.k}, k_bic={self.k_bic}, n_lcc={len(self.nodes)}, n_particles={len(self.labels)})"
+
+
+# ----------------------------------------------------------------------------- k search
+def _ascending_scan(F, lo, hi, ratio, patience):
+    """Evaluate F on a geometric grid lo..hi (ratio), stopping after ``patience`` grid
+    points in a row above the running minimum. Returns the grid evaluated."""
+    grid = [lo]
+    while grid[-1] < hi:
+        grid.append(min(hi, max(grid[-1] + 1, int(np.ceil(grid[-1] * ratio)))))
+    done = []
+    best = np.inf
+    worse = 0
+    for k in grid:
+        v = F(k)
+        done.append(k)
+        if v < best:
+            best, worse = v, 0
+        else:
+            worse += 1
+            if worse >= patience:
+                break
+    return done
+
+
+def _best(cache):
+    return min(cache, key=lambda k: (cache[k], k))
+
+
+def _bracket(grid, kbest):
+    b = grid.index(kbest)
+    return grid[max(b - 1, 0)], grid[min(b + 1, len(grid) - 1)]
+
+
+def _polish(F, cache, lo, hi, radius=2):
+    """Local descent: evaluate every k within ``radius`` of the best until it stops moving."""
+    while True:
+        kb = _best(cache)
+        for k in range(max(lo, kb - radius), min(hi, kb + radius) + 1):
+            F(k)
+        if _best(cache) == kb:
+            return kb
+
+
+def search_k(f: Callable[[int], float], k_min: int, k_max: int, method: str = "golden", *, ratio: float = 1.5, patience: int = 3):
+    """Minimise ``f`` over the integers ``k_min..k_max``; return (best k, {k: f(k)} of every k evaluated).
+
+    ``"exhaustive"`` evaluates every k. The other two start with an ascending
+    geometric scan (k_{n+1} = ceil(ratio k_n)) that stops once ``patience`` grid points
+    in a row lie above the running minimum (so large, expensive k are fitted only while
+    the curve still falls), bracket the best grid point by its grid neighbours, and then
+
+    * ``"golden"``: golden-section search inside the bracket (O(log width) fits);
+    * ``"coarse-to-fine"``: repeated geometric/linear grids of 8 points inside the
+      bracket, re-bracketing around the best, down to spacing 1 (more fits, more robust);
+
+    and both finish with a local descent that evaluates every k within 2 of the best
+    until the best stops moving. The minimum over everything evaluated is returned
+    (ties: smallest k).
+    """
+    cache: dict[int, float] = {}
+
+    def F(k):
+        k = int(k)
+        if k not in cache:
+            cache[k] = float(f(k))
+        return cache[k]
+
+    if method == "exhaustive":
+        for k in range(k_min, k_max + 1):
+            F(k)
+        return _best(cache), cache
+    grid = _ascending_scan(F, k_min, k_max, ratio, patience)
+    a, b = _bracket(grid, _best(cache))
+    if method == "golden":
+        invphi = (np.sqrt(5.0) - 1.0) / 2.0
+        while b - a > 3:
+            c = a + int(round((b - a) * (1.0 - invphi)))
+            d = a + int(round((b - a) * invphi))
+            if d <= c:
+                d = c + 1
+            if F(c) <= F(d):
+                b = d
+            else:
+                a = c
+        for k in range(a, b + 1):
+            F(k)
+    else:
+        while b - a > 8:
+            pts = np.unique(np.round(np.geomspace(a, b, 8)).astype(int))
+            for k in pts:
+                F(k)
+            inside = sorted(k for k in cache if a <= k <= b)
+            kb = min(inside, key=lambda k: (cache[k], k))
+            a, b = _bracket(inside, kb)
+        for k in range(a, b + 1):
+            F(k)
+    return _polish(F, cache, k_min, k_max), cache
+
+
+def _mixture():
+    try:
+        from sklearn.exceptions import ConvergenceWarning
+        from sklearn.mixture import GaussianMixture
+    except ImportError:  # pragma: no cover
+        raise MissingDependencyError(
+            "clusters needs scikit-learn. Install it with `pip install gelnet[clusters]`."
+        ) from None
+    return GaussianMixture, ConvergenceWarning
+
+
+def _k_seed(base: int, k: int) -> int:
+    return int(np.random.SeedSequence([int(base), int(k)]).generate_state(1)[0] & 0x7FFFFFFF)
+
+
+def gaussian_mixture_bic(
+    points,
+    *,
+    seed=None,
+    k_search: str = "golden",
+    k_min: int = 1,
+    k_max: int | None = None,
+    n_init: int = 5,
+    max_iter: int = 100,
+):
+    r"""Gaussian mixture (full covariance) with the number of components chosen by minimum BIC.
+
+    .. math:: \mathrm{BIC}(k) = -2 \ln \hat L_k + m_k \ln N, \qquad
+              m_k = k d + k \tfrac{d(d+1)}{2} + (k - 1)
+
+    scikit-learn's ``GaussianMixture.bic`` and its free-parameter count ``m_k`` for
+    ``covariance_type="full"`` (means, covariances, weights). The paper's text writes
+    ``k ln N``; we use scikit-learn's count, as the authors' scripts did.
+
+    Each k is fitted once (``n_init=1``) with a seed derived from ``(seed, k)``, so
+    BIC(k) is a fixed function that every search order sees alike; the chosen k is
+    refit with ``n_init`` initialisations (the first is the search's own, so the refit
+    is never worse) and its labels returned.
+
+    Parameters
+    ----------
+    points : (N, d) array
+    seed : None, int or Generator
+    k_search : {"golden", "coarse-to-fine", "exhaustive"}
+        See :func:`search_k`. The authors fitted every k (exhaustive).
+    k_min, k_max : int
+        Range of k (default k_max = min(N // 3, 1000), the authors' range).
+    n_init : int
+        Initialisations of the final refit.
+    max_iter : int
+        EM iterations per fit (scikit-learn's default 100); fits that stop unconverged
+        are kept and flagged.
+
+    Returns
+    -------
+    labels : (N,) int64
+    k : int
+    table : pandas.DataFrame with columns k, bic, converged (sorted by k)
+    bic_refit : float
+    n_unconverged : int
+
+    Notes
+    -----
+    Cost per fit O(max_iter N k d^2); measured ~2 s at k = 50 on 16k points in 10-D.
+    """
+    import pandas as pd
+
+    func = "gaussian_mixture_bic"
+    X = check_array(points, "points", func, shape=(None, None))
+    n = len(X)
+    check_choice(k_search, "k_search", func, _K_SEARCHES)
+    k_min = check_int(k_min, "k_min", func, low=1, high=max(n, 1))
+    if k_max is None:
+        k_max = max(k_min, min(n // 3, 1000))
+    k_max = check_int(k_max, "k_max", func, low=k_min, high=max(n, 1))
+    n_init = check_int(n_init, "n_init", func, low=1)
+    max_iter = check_int(max_iter, "max_iter", func, low=1)
+    base = int(check_rng(seed, func).integers(0, 2**31 - 1))
+    GaussianMixture, ConvergenceWarning = _mixture()
+    converged = {}
+
+    def fit(k, inits=1):
+        gm = GaussianMixture(
+            n_components=k, covariance_type="full", n_init=inits, max_iter=max_iter, random_state=_k_seed(base, k)
+        )
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ConvergenceWarning)
+            gm.fit(X)
+        return gm
+
+    def bic(k):
+        gm = fit(k)
+        converged[k] = bool(gm.converged_)
+        return gm.bic(X)
+
+    kbest, cache = search_k(bic, k_min, k_max, k_search)
+    gm = fit(kbest, n_init)
+    ks = sorted(cache)
+    table = pd.DataFrame({"k": ks, "bic": [cache[k] for k in ks], "converged": [converged[k] for k in ks]})
+    n_bad = int((~table["converged"]).sum()) + (0 if gm.converged_ else 1)
+    return gm.predict(X).astype(np.int64), kbest, table, float(gm.bic(X)), n_bad
+
+
+# ----------------------------------------------------------------------------- validation
+def _periodic_centroid(points_frac, periodic):
+    """Centroid in fractional coordinates: circular mean on periodic axes (Bai & Breen 2008), plain mean otherwise."""
+    c = np.empty(3)
+    for k in range(3):
+        s = points_frac[:, k]
+        if periodic[k]:
+            th = 2.0 * np.pi * s
+            c[k] = np.arctan2(np.mean(np.sin(th)), np.mean(np.cos(th))) / (2.0 * np.pi)
+        else:
+            c[k] = np.mean(s)
+    return c
+
+
+def _relabel_by_size(labels):
+    out = np.full(len(labels), -1, dtype=np.int64)
+    inside = labels >= 0
+    if not inside.any():
+        return out
+    uniq, first, inv, counts = np.unique(labels[inside], return_index=True, return_inverse=True, return_counts=True)
+    order = np.lexsort((first, -counts))  # size desc, then smallest first member
+    rank = np.empty(len(uniq), dtype=np.int64)
+    rank[order] = np.arange(len(uniq))
+    out[inside] = rank[inv]
+    return out
+
+
+def validate_clusters(
+    network: ContactNetwork,
+    labels,
+    *,
+    keep_fraction: float = 0.9,
+    split_fraction: float = 0.1,
+    relabel: bool = True,
+    max_passes: int = 100,
+):
+    r"""Make every cluster connected in real space (the paper's step 4, periodic boundaries respected).
+
+    For each cluster whose induced subgraph (its particles and the bonds between them,
+    including bonds across periodic faces) has several connected pieces:
+
+    * if the largest piece holds at least ``keep_fraction`` (90 %) of the cluster's
+      particles, it keeps the label and every other piece is **reassigned**;
+    * otherwise the cluster **splits**: every piece holding at least
+      ``split_fraction`` (10 %) of it becomes a cluster (the largest keeps the label)
+      and the smaller pieces are reassigned.
+
+    A reassigned piece joins the neighbouring cluster it shares most bonds with. Ties
+    go to the cluster whose centroid is nearest to the piece's centroid, by
+    minimum-image distance; centroids are circular means of fractional coordinates on
+    periodic axes (Bai & Breen 2008; well defined for clusters that wrap through the
+    box) and plain means on open axes. Remaining ties (equal distances, or a network
+    without a frame) go to the smallest label. A piece with no labelled neighbour becomes
+    a cluster of its own. The boundaries are inclusive and exact: ``10 * largest >= 9 *
+    size`` keeps, ``10 * piece >= size`` splits off (integer arithmetic for the default
+    fractions). Clusters are processed in label order, pieces by decreasing size; passes
+    repeat until every cluster is connected (one pass suffices: clusters only lose
+    particles when they are processed and only gain pieces that touch them).
+
+    Parameters
+    ----------
+    network : ContactNetwork
+    labels : (n_particles,) int
+        Cluster per particle; negative labels are left alone (outside the analysis).
+    keep_fraction, split_fraction : float
+        The 90 % and 10 % rules.
+    relabel : bool, default True
+        Return labels 0..k-1 ordered by decreasing size (ties: smallest member first).
+    max_passes : int
+        Safety bound; NotConvergedError past it.
+
+    Returns
+    -------
+    labels : (n_particles,) int64
+    report : ValidationReport
+
+    Examples
+    --------
+    >>> import numpy as np, gelnet
+    >>> net = gelnet.topology.ContactNetwork.from_edges([0, 1, 2, 4], [1, 2, 3, 5])
+    >>> lab, rep = validate_clusters(net, np.array([0, 0, 0, 1, 0, 0]))
+    >>> lab, rep.n_new_clusters
+    (array([0, 0, 0, 2, 1, 1]), 1)
+    """
+    import pandas as pd
+    from scipy.sparse.csgraph import connected_components
+
+    func = "validate_clusters"
+    if not isinstance(network, ContactNetwork):
+        raise InvalidInputError(f"The 'network' parameter of {func} must be a ContactNetwork. Got {type(network).__name__} instead.")
+    lab = check_array(labels, "labels", func, shape=(network.n_particles,), dtype=np.int64, copy=True)
+    keep_fraction = check_float(keep_fraction, "keep_fraction", func, low=0.0, high=1.0)
+    split_fraction = check_float(split_fraction, "split_fraction", func, low=0.0, high=1.0)
+    max_passes = check_int(max_passes, "max_passes", func, low=1)
+    adj = network.to_scipy()
+    indptr, indices = network.indptr, network.indices
+    frame = network.frame
+    if frame is not None:
+        frac = frame.box.fractional(frame.positions)
+        periodic = frame.box.periodic
+
+    def centroid(members):
+        return _periodic_centroid(frac[members], periodic)
+
+    def centroid_distance(ca, cb):
+        d = frame.box.minimum_image((frame.box.cartesian(ca[None]) - frame.box.cartesian(cb[None])))
+        return float(np.linalg.norm(d))
+
+    def keeps(largest, size):
+        if keep_fraction == 0.9:
+            return 10 * largest >= 9 * size
+        return largest >= keep_fraction * size
+
+    def splits_off(piece, size):
+        if split_fraction == 0.1:
+            return 10 * piece >= size
+        return piece >= split_fraction * size
+
+    def pieces_of(c):
+        members = np.flatnonzero(lab == c)
+        if len(members) <= 1:
+            return [members]
+        ncomp, comp = connected_components(adj[members][:, members], directed=False)
+        if ncomp == 1:
+            return [members]
+        out = [members[comp == t] for t in range(ncomp)]
+        out.sort(key=lambda m: (-len(m), m[0]))
+        return out
+
+    def target_of(piece, own):
+        nbr = np.concatenate([indices[indptr[v] : indptr[v + 1]] for v in piece])
+        nl = lab[nbr]
+        nl = nl[(nl >= 0) & (nl != own)]
+        if len(nl) == 0:
+            return None
+        cand, cnt = np.unique(nl, return_counts=True)
+        best = cand[cnt == cnt.max()]
+        if len(best) == 1 or frame is None:
+            return int(best[0])
+        cp = centroid(piece)
+        dist = np.array([centroid_distance(cp, centroid(np.flatnonzero(lab == c))) for c in best])
+        return int(best[np.flatnonzero(dist == dist.min())[0]])
+
+    events = []
+    n_disc = n_moved = n_new = 0
+    next_label = int(lab.max(initial=-1)) + 1
+    for pass_ in range(1, max_passes + 1):
+        changed = False
+        for c in np.unique(lab[lab >= 0]):
+            pieces = pieces_of(c)
+            if len(pieces) == 1:
+                continue
+            changed = True
+            n_disc += 1
+            size = sum(len(m) for m in pieces)
+            keep_only = keeps(len(pieces[0]), size)
+            events.append((pass_, int(c), size, len(pieces[0]), "kept", int(c)))
+            for m in pieces[1:]:
+                if not keep_only and splits_off(len(m), size):
+                    lab[m] = next_label
+                    events.append((pass_, int(c), size, len(m), "split", next_label))
+                    next_label += 1
+                    n_new += 1
+                    continue
+                t = target_of(m, c)
+                if t is None:
+                    lab[m] = next_label
+                    events.append((pass_, int(c), size, len(m), "split", next_label))
+                    next_label += 1
+                    n_new += 1
+                    continue
+                lab[m] = t
+                n_moved += len(m)
+                events.append((pass_, int(c), size, len(m), "reassigned", t))
+        if not changed:
+            break
+    else:
+        raise NotConvergedError(f"{func} did not make every cluster connected in {max_passes} passes.")
+    table = pd.DataFrame(events, columns=["pass", "cluster", "cluster_size", "piece_size", "action", "target"])
+    if relabel:
+        new = _relabel_by_size(lab)
+        if len(table):
+            # translate targets and clusters to the final labels where they survive
+            first = {}
+            for old_l, new_l in zip(lab[lab >= 0], new[lab >= 0]):
+                first.setdefault(int(old_l), int(new_l))
+            table["target"] = table["target"].map(lambda x: first.get(int(x), -1)).astype(np.int64)
+        lab = new
+    report = ValidationReport(table, n_disc, n_moved, n_new, pass_)
+    return lab, report
+
+
+# ----------------------------------------------------------------------------- pipeline
+def _resolve(preset, **given):
+    out = dict(PRESETS[preset])
+    for name, value in given.items():
+        if value is not None:
+            out[name] = value
+    return out
+
+
+def clusters(
+    network: ContactNetwork,
+    *,
+    seed=None,
+    preset: str = "paper",
+    p: float = 1.0,
+    q: float = 1.0,
+    walks_per_node: int | None = None,
+    walk_length: int | None = None,
+    dimensions: int | None = None,
+    window: int | None = None,
+    epochs: int | None = None,
+    umap_dims: int = 10,
+    umap_neighbors: int = 15,
+    umap_epochs: int | None = None,
+    k_search: str = "golden",
+    k_max: int | None = None,
+    n_init: int | None = None,
+    workers: int = 1,
+    validate: bool = True,
+    keep_embedding: bool = False,
+    progress: bool = False,
+) -> Clusters:
+    r"""Topological clusters of the largest connected component (the paper's GMM method).
+
+    1. node2vec: :func:`random_walks` (``walks_per_node`` x ``walk_length``, p, q) and
+       skip-gram word2vec (:func:`node_embedding`) to ``dimensions`` per particle;
+    2. UMAP (umap-learn, legacy 0.5 layout, ``random_state`` seeded) to ``umap_dims``;
+    3. Gaussian mixtures with full covariance, k chosen by minimum BIC (scikit-learn's
+       BIC and free-parameter count) with the ``k_search`` strategy over
+       ``1..k_max``, the chosen k refit with ``n_init`` initialisations
+       (:func:`gaussian_mixture_bic`);
+    4. real-space validation (:func:`validate_clusters`): 90 % / 10 % rules, periodic.
+
+    Parameters
+    ----------
+    network : ContactNetwork
+    seed : None, int or numpy.random.Generator
+        One seed makes the whole pipeline reproducible bit for bit on the same machine
+        (with ``workers=1``): it is turned into the integer seeds of the walks, of
+        word2vec, of UMAP and of the mixtures (recorded in ``params``).
+    preset : {"paper", "fast"}
+        Defaults of the settings left as None. "paper": 20 walks x 80 nodes, 128 dims,
+        window 10, 5 word2vec epochs, UMAP's default epochs, 5 refit inits (the
+        authors' settings). "fast": 10 walks x 40 nodes, 64 dims, 1 epoch, 200 UMAP
+        epochs, 2 inits: ~30x cheaper in word2vec; cost and stability of both are
+        measured in docs/clusters.md.
+    p, q : float, default 1
+        node2vec return / in-out parameters (1, 1: the paper's first-order walks).
+    walks_per_node, walk_length, dimensions, window, epochs : int, optional
+        node2vec and word2vec settings (None: the preset's).
+    umap_dims, umap_neighbors, umap_epochs :
+        UMAP's ``n_components`` (10), ``n_neighbors`` (15) and ``n_epochs`` (None:
+        umap-learn's default, 500 below 10,000 points and 200 above).
+    k_search : {"golden", "coarse-to-fine", "exhaustive"}
+        How k is searched (:func:`search_k`); "exhaustive" is the authors' sweep.
+    k_max : int, optional
+        Largest k (default ``min(n_lcc // 3, 1000)``, the authors' range).
+    n_init : int, optional
+        Initialisations of the final mixture refit (None: the preset's).
+    workers : int, default 1
+        word2vec threads. Only 1 is reproducible (gensim's lock-free threads); walks are
+        parallel and reproducible regardless; UMAP with a seed is single-threaded.
+    validate : bool, default True
+        Apply real-space validation.
+    keep_embedding : bool, default False
+        Keep the UMAP coordinates in the result.
+    progress : bool, default False
+        Show a tqdm bar over the stages.
+
+    Returns
+    -------
+    Clusters
+
+    Notes
+    -----
+    Particles outside the largest connected component get label -1 (the paper's gels
+    are one component; confocal or dilute samples need not be). When the component has
+    fewer than ``max(20, 2 * umap_dims)`` particles the embedding is not attempted
+    (UMAP and a k sweep are meaningless there): the whole component is one cluster,
+    ``k_bic = 1``, the BIC table is empty and ``notes`` says so.
+
+    Cost: word2vec dominates (O(n_lcc walks_per_node walk_length epochs window
+    dimensions)), then the mixtures (O(N k d^2) per fit) and UMAP; measured stage
+    times are in docs/clusters.md.
+
+    Examples
+    --------
+    >>> import networkx as nx, numpy as np, gelnet
+    >>> i, j = np.array(nx.barbell_graph(30, 0).edges()).T   # two 30-cliques, one bond between
+    >>> net = gelnet.topology.ContactNetwork.from_edges(i, j)
+    >>> res = gelnet.topology.clusters(net, seed=0, preset="fast")  # doctest: +SKIP
+    >>> res.k, list(gelnet.topology.bridges(net, res)).count("SB")  # doctest: +SKIP
+    (2, 1)
+    """
+    func = "clusters"
+    t_all = time.perf_counter()
+    if not isinstance(network, ContactNetwork):
+        raise InvalidInputError(f"The 'network' parameter of {func} must be a ContactNetwork. Got {type(network).__name__} instead.")
+    check_choice(preset, "preset", func, tuple(PRESETS))
+    check_choice(k_search, "k_search", func, _K_SEARCHES)
+    settings = _resolve(
+        preset,
+        walks_per_node=walks_per_node,
+        walk_length=walk_length,
+        dimensions=dimensions,
+        window=window,
+        epochs=epochs,
+        umap_epochs=umap_epochs,
+        n_init=n_init,
+    )
+    for name in ("walks_per_node", "walk_length", "dimensions", "window", "epochs", "n_init"):
+        settings[name] = check_int(settings[name], name, func, low=1)
+    settings["umap_epochs"] = check_int(settings["umap_epochs"], "umap_epochs", func, low=1, allow_none=True)
+    p = check_float(p, "p", func, low=0.0, low_inclusive=False)
+    q = check_float(q, "q", func, low=0.0, low_inclusive=False)
+    umap_dims = check_int(umap_dims, "umap_dims", func, low=1)
+    umap_neighbors = check_int(umap_neighbors, "umap_neighbors", func, low=2)
+    workers = check_int(workers, "workers", func, low=1)
+    rng = check_rng(seed, func)
+    seeds = dict(zip(("embedding", "umap", "gmm"), (int(x) for x in rng.integers(0, 2**31 - 1, size=3))))
+    params = dict(settings, p=p, q=q, umap_dims=umap_dims, umap_neighbors=umap_neighbors, k_search=k_search,
+                  preset=preset, workers=workers, seeds=seeds)
+
+    comp = network.components()
+    sizes = np.bincount(comp) if network.n_particles else np.zeros(0, np.int64)
+    labels = np.full(network.n_particles, -1, dtype=np.int64)
+    timings = {}
+    notes = []
+    if network.n_particles == 0 or network.n_bonds == 0:
+        nodes = np.zeros(0, np.int64)
+    else:
+        nodes = np.flatnonzero(comp == int(np.argmax(sizes)))
+    n = len(nodes)
+    min_nodes = max(MIN_NODES, 2 * umap_dims)
+    empty_report = ValidationReport(_empty_events(), 0, 0, 0, 0)
+    if n < min_nodes:
+        import pandas as pd
+
+        labels[nodes] = 0
+        notes.append(
+            f"The largest connected component has {n} particle(s), fewer than {min_nodes}: no embedding was "
+            "attempted and the component is one cluster."
+        )
+        return Clusters(labels, int(n > 0), int(n > 0), pd.DataFrame({"k": [], "bic": [], "converged": []}),
+                        float("nan"), nodes, None, empty_report, params, timings, tuple(notes))
+    if k_max is not None:
+        k_max = check_int(k_max, "k_max", func, low=1, high=n)
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=4, desc="clusters", unit="stage")
+
+    def step(name, t0):
+        timings[name] = time.perf_counter() - t0
+        if bar is not None:
+            bar.set_postfix_str(name)
+            bar.update(1)
+
+    # 1. node2vec
+    from ._walks import random_walks
+
+    emb_rng = np.random.default_rng(seeds["embedding"])
+    t0 = time.perf_counter()
+    walks = random_walks(network, walks_per_node=settings["walks_per_node"], walk_length=settings["walk_length"],
+                         p=p, q=q, nodes=nodes, seed=emb_rng)
+    timings["walks"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    vectors = node_embedding(network, seed=emb_rng, dimensions=settings["dimensions"], window=settings["window"],
+                             epochs=settings["epochs"], nodes=nodes, workers=workers, walks=walks)
+    del walks
+    step("word2vec", t0)
+    # 2. UMAP
+    t0 = time.perf_counter()
+    reduced, umap_notes = _umap(vectors, umap_dims, umap_neighbors, settings["umap_epochs"], seeds["umap"])
+    notes.extend(umap_notes)
+    step("umap", t0)
+    # 3. mixtures over k
+    t0 = time.perf_counter()
+    gm_labels, k_bic, table, bic_refit, n_bad = gaussian_mixture_bic(
+        reduced, seed=seeds["gmm"], k_search=k_search, k_max=k_max, n_init=settings["n_init"]
+    )
+    if n_bad:
+        notes.append(f"{n_bad} Gaussian-mixture fit(s) stopped at max_iter before converging (kept).")
+    step("gmm", t0)
+    # 4. validation
+    t0 = time.perf_counter()
+    labels[nodes] = gm_labels
+    if validate:
+        labels, report = validate_clusters(network, labels)
+    else:
+        labels, report = _relabel_by_size(labels), empty_report
+    step("validation", t0)
+    if bar is not None:
+        bar.close()
+    timings["total"] = time.perf_counter() - t_all
+    k = int(labels.max(initial=-1) + 1)
+    return Clusters(labels, k, int(k_bic), table, bic_refit, nodes, reduced if keep_embedding else None, report,
+                    params, timings, tuple(notes))
+
+
+def _empty_events():
+    import pandas as pd
+
+    return pd.DataFrame({"pass": [], "cluster": [], "cluster_size": [], "piece_size": [], "action": [], "target": []})
+
+
+def _umap(vectors, dims, neighbors, epochs, seed):
+    try:
+        import umap
+    except ImportError:  # pragma: no cover
+        raise MissingDependencyError("clusters needs umap-learn. Install it with `pip install gelnet[clusters]`.") from None
+    import inspect
+
+    n = len(vectors)
+    extra = {}
+    if "compatibility_layout" in inspect.signature(umap.UMAP).parameters:
+        extra["compatibility_layout"] = True  # umap-learn >= 0.6: keep the 0.5 pipeline the authors used
+    reducer = umap.UMAP(
+        n_components=dims,
+        n_neighbors=min(neighbors, n - 1),
+        n_epochs=epochs,
+        random_state=seed,
+        transform_seed=seed,
+        n_jobs=1,
+        **extra,
+    )
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        out = reducer.fit_transform(vectors)
+    notes = sorted({f"umap: {w.message}" for w in caught})
+    return np.asarray(out, dtype=np.float64), notes

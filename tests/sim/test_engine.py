@@ -1,0 +1,193 @@
+"""Dynamics of the embedded engine: equipartition, Lees-Edwards shear, resume after a kill, gelation."""
+
+import gsd.hoomd
+import numpy as np
+import pytest
+
+import gelnet
+import gelnet.sim as gs
+from gelnet.sim._engine import _Killed
+
+from .conftest import tiny
+
+PT = "md/compute/ThermodynamicQuantities/pressure_tensor"
+
+
+def _frames(path):
+    with gsd.hoomd.open(str(path)) as t:
+        return list(t)
+
+
+def _unwrapped(f):
+    Lx, Ly, Lz, xy = f.configuration.box[:4]
+    M = np.array([[Lx, xy * Ly, 0], [0, Ly, 0], [0, 0, Lz]])
+    return f.particles.position.astype(float) + f.particles.image.astype(float) @ M.T
+
+
+def test_langevin_equipartition(tmp_path, seed):
+    sc = tiny(**{"system.L": 30.0, "system.phi": 0.05, "interactions.morse": False, "protocol.seed": seed % 2**31,
+                 "protocol.equilibrate": 0.0, "protocol.gelate": 100.0, "output.frame_period": 250,
+                 "output.log_period": 5000, "output.checkpoint_period": 100000})
+    res = gs.run(sc, out=tmp_path / "eq")
+    frames = _frames(res.trajectory)[1:]
+    m = frames[0].particles.mass.astype(float)
+    big = frames[0].particles.typeid == 1
+    ke = np.array([(m[:, None] * f.particles.velocity.astype(float) ** 2).sum(axis=1) / 3 for f in frames])
+    kT = 0.1
+    assert ke.mean() == pytest.approx(kT, rel=0.03)
+    assert ke[:, ~big].mean() == pytest.approx(kT, rel=0.03)
+    # 20 large colloids with a momentum relaxation time m/zeta = 8.9: ~4 % statistical error per run
+    assert ke[:, big].mean() == pytest.approx(kT, rel=0.18)
+
+
+def _sheared(tmp_path, seed, **extra):
+    changes = {"system.L": 16.0, "protocol.seed": seed % 2**31, "protocol.equilibrate": 0.05, "protocol.gelate": 0.05,
+               "protocol.shear": {"strain": 2.6, "rate": 2.0}, "output.shear_frame_period": 10,
+               "output.shear_log_period": 10, "output.checkpoint_period": 100000}
+    changes.update(extra)
+    sc = tiny(**changes)
+    return sc, gs.run(sc, out=tmp_path / "shear")
+
+
+def test_lees_edwards_continuity_across_tilt_flips(tmp_path, seed):
+    # a Brownian ideal gas (no pair forces) so that each path is smooth enough for a trapezoid check
+    sc, res = _sheared(tmp_path, seed, **{"interactions.morse": False, "interactions.contact": False})
+    frames = [f for f in _frames(res.trajectory) if f.log["gelnet/shear_rate"][0] > 0]
+    xy = np.array([f.configuration.box[3] for f in frames])
+    strain = np.array([f.log["gelnet/strain"][0] for f in frames])
+    assert np.all(np.abs(xy) <= 0.5 + 1e-12)
+    assert np.sum(np.diff(xy) < -0.5) == 3  # HOOMD flips at strain 0.5, 1.5 and 2.5
+    assert strain[-1] == pytest.approx(2.6, abs=3e-3) and np.all(np.diff(strain) > 0)
+    d = (xy - strain) % 1.0  # xy = strain modulo 1 (gsd stores the box in float32)
+    assert np.all(np.minimum(d, 1 - d) < 1e-6)
+    rate = 2.0
+    dt = 10 * sc.protocol.dt
+    for a, b in zip(frames[:-1], frames[1:]):
+        ua, ub = _unwrapped(a), _unwrapped(b)
+        # unwrapped lab velocity: the remapped velocity plus the image's streaming velocity rate * Ly * n_y
+        va = a.particles.velocity.astype(float)
+        vb = b.particles.velocity.astype(float)
+        va[:, 0] += rate * a.configuration.box[1] * a.particles.image[:, 1]
+        vb[:, 0] += rate * b.configuration.box[1] * b.particles.image[:, 1]
+        step = ub - ua
+        assert np.abs(step).max() < 1.0  # no jump of a box length at crossings or flips
+        np.testing.assert_allclose(step, 0.5 * (va + vb) * dt, atol=0.01)
+        # positions stay in the (tilted) box
+        s_x = (b.particles.position[:, 0] - b.configuration.box[3] * b.particles.position[:, 1]) / 16.0
+        assert np.all(np.abs(s_x) <= 0.5 + 1e-6)
+
+
+def test_sheared_suspension_has_positive_stress_and_linear_profile(tmp_path, seed):
+    sc, res = _sheared(tmp_path, seed, **{"system.phi": 0.3, "interactions.morse": False,
+                                          "protocol.shear": {"strain": 3.0, "rate": 1.0}})
+    logs = [f for f in _frames(res.log) if f.log["gelnet/strain"][0] > 0.5]
+    sxy = np.array([-f.log[PT][1] for f in logs])
+    np.testing.assert_allclose(sxy, [f.log["gelnet/shear_stress"][0] for f in logs])
+    assert sxy.mean() > 4 * sxy.std() / np.sqrt(len(sxy) / 10)  # positive, well outside the noise
+    # streaming profile: <v_x>(y) = rate * y
+    frames = [f for f in _frames(res.trajectory) if f.log["gelnet/strain"][0] > 0.5]
+    y = np.concatenate([f.particles.position[:, 1] for f in frames]).astype(float)
+    vx = np.concatenate([f.particles.velocity[:, 0] for f in frames]).astype(float)
+    slope = np.polyfit(y, vx, 1)[0]
+    assert slope == pytest.approx(1.0, rel=0.05)
+
+
+def _resume_scene(seed):
+    return tiny(**{"protocol.seed": seed % 2**31, "protocol.equilibrate": 0.2, "protocol.gelate": 1.0,
+                   "protocol.shear": {"strain": 0.6, "rate": 1.0, "kappa": 10.0}, "interactions.lubrication": True,
+                   "output.frame_period": 200, "output.log_period": 50, "output.checkpoint_period": 300,
+                   "output.shear_frame_period": 100})
+
+
+def _assert_same_run(a, b):
+    fa, fb = _frames(a.trajectory), _frames(b.trajectory)
+    assert len(fa) == len(fb)
+    for x, y in zip(fa, fb):
+        assert x.configuration.step == y.configuration.step
+        np.testing.assert_array_equal(x.configuration.box, y.configuration.box)
+        for name in ("position", "velocity", "image", "typeid", "diameter"):
+            np.testing.assert_array_equal(getattr(x.particles, name), getattr(y.particles, name))
+        for key in x.log:
+            np.testing.assert_array_equal(x.log[key], y.log[key])
+    la, lb = _frames(a.log), _frames(b.log)
+    assert [f.configuration.step for f in la] == [f.configuration.step for f in lb]
+    for x, y in zip(la, lb):
+        for key in x.log:
+            np.testing.assert_array_equal(x.log[key], y.log[key])
+    with np.load(a.directory / "checkpoint.npz") as ca, np.load(b.directory / "checkpoint.npz") as cb:
+        for key in ("pos", "vel", "force", "image", "box", "state", "pi", "pj"):
+            np.testing.assert_array_equal(ca[key], cb[key])
+
+
+def test_resume_after_kill_continues_bit_for_bit(tmp_path, seed):
+    sc = _resume_scene(seed)
+    ref = gs.run(sc, out=tmp_path / "ref")
+    out = tmp_path / "killed"
+    # killed after frames/logs were written past the last checkpoint (600), at a stage end before its
+    # checkpoint (1200), and inside the shear stage (1350)
+    with pytest.raises(_Killed):
+        gs.run(sc, out=out, _kill_at=700)
+    with pytest.raises(_Killed):
+        gs.run(sc, out=out, resume=True, _kill_at=1200)
+    with pytest.raises(_Killed):
+        gs.run(sc, out=out, resume=True, _kill_at=1350)
+    res = gs.run(sc, out=out, resume=True)
+    assert res.resumed and res.n_steps == ref.n_steps
+    _assert_same_run(ref, res)
+    # a finished run resumes to nothing
+    again = gs.run(sc, out=out, resume=True)
+    assert again.n_steps == ref.n_steps
+
+
+def test_existing_run_is_not_overwritten(tmp_path):
+    sc = tiny(**{"protocol.gelate": 0.05})
+    gs.run(sc, out=tmp_path / "r")
+    with pytest.raises(gs.SimulationError, match="already holds a run"):
+        gs.run(sc, out=tmp_path / "r")
+    with pytest.raises(gs.SimulationError, match="holds run"):
+        gs.run(sc.replace(**{"protocol.seed": 99}), out=tmp_path / "r", resume=True)
+    with pytest.raises(gelnet.errors.MissingDependencyError, match="not available"):
+        gs.run(sc, out=tmp_path / "x", engine="lammps")
+
+
+def test_output_is_hoomd_schema_and_scene_is_written(tmp_path):
+    sc = tiny(**{"protocol.gelate": 0.5})
+    res = gs.run(sc, out=tmp_path / "r")
+    assert gs.Scene.from_toml(res.scene_file).run_id == sc.run_id
+    f = _frames(res.trajectory)[-1]
+    assert f.particles.types == ["S", "L"]
+    assert f.particles.N == sc.system.n_colloids
+    np.testing.assert_array_equal(np.unique(f.particles.diameter), [2.0, 4.0])
+    assert f.log[PT].shape == (6,)
+    assert "gelnet/strain" in f.log
+    assert f.configuration.step == 700
+    assert np.all(np.abs(f.particles.position) <= 8.0)
+
+
+def test_quick_gelation_forms_bonds(tmp_path, seed):
+    sc = tiny(**{"protocol.seed": seed % 2**31, "protocol.gelate": 20.0, "output.frame_period": 5000})
+    res = gs.run(sc, out=tmp_path / "gel")
+    frames = _frames(res.trajectory)
+
+    def frame(f):
+        return gelnet.Frame(f.particles.position.astype(float), f.particles.diameter / 2,
+                            gelnet.Box(*f.configuration.box[:4]))
+
+    first = gs.gel_summary(frame(frames[0]))
+    last = gs.gel_summary(frame(frames[-1]))
+    assert first.mean_coordination < 0.4
+    assert last.mean_coordination > 0.6
+    net = gelnet.topology.contact_network(frame(frames[-1]), delta=0.05)
+    # bonded pairs sit in the Morse well held off by the contact repulsion (float32 positions)
+    assert np.median(net.h) < 0.02 and net.h.min() > -0.01
+
+
+@pytest.mark.slow
+def test_reduced_demo_percolates_with_coordination_4_to_8(tmp_path):
+    sc = gs.load_scene("demo").replace(**{"system.L": 30.0})
+    res = gs.run(sc, out=tmp_path / "demo")
+    f = _frames(res.trajectory)[-1]
+    s = gs.gel_summary(gelnet.Frame(f.particles.position.astype(float), f.particles.diameter / 2,
+                                    gelnet.Box(*f.configuration.box[:4])))
+    assert s.percolates
+    assert 4.0 <= s.mean_coordination <= 8.0

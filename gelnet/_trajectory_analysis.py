@@ -193,11 +193,18 @@ def _init_worker(worker, context, spec, threads):
     _WORKER_STATE.clear()
     _WORKER_STATE.update(worker=worker, context=context, spec=spec, traj=None)
     if threads is not None:
+        # one process per core: keep numba's and BLAS's own threads from oversubscribing the cores
         try:
             import numba
 
             numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
-        except Exception:  # pragma: no cover - numba is a dependency, but be defensive in workers
+        except (ImportError, ValueError):  # pragma: no cover - numba is a dependency
+            pass
+        try:
+            from threadpoolctl import threadpool_limits
+
+            _WORKER_STATE["limits"] = threadpool_limits(threads)
+        except ImportError:  # pragma: no cover - threadpoolctl comes with scikit-learn
             pass
 
 

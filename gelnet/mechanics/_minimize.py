@@ -139,7 +139,8 @@ def minimize(
     skin : float, optional
         Neighbour-list skin (default 0.3 x range, at least 0.01 x the smallest radius).
     max_move : float, optional
-        Largest displacement of any particle in one step (default skin / 4): the step is
+        Largest displacement of any particle in one step (default skin / 4 with free bonds,
+        0.1 x the smallest radius with a fixed network): the step is
         scaled down when FIRE's velocity would move a particle further, which keeps quenches
         of overlapping starts stable.
     method : {"numba", "numpy"}
@@ -219,7 +220,7 @@ def minimize(
     skin = check_float(skin, "skin", func, low=0.0, low_inclusive=False)
     max_move = check_float(max_move, "max_move", func, low=0.0, low_inclusive=False, allow_none=True)
     if max_move is None:
-        max_move = 0.25 * skin
+        max_move = 0.25 * skin if network is None else 0.1 * float(radii.min())
     x = np.array(frame.unwrapped_positions if frame.images is not None else frame.positions, dtype=np.float64)
     v = np.zeros_like(x)
     f = np.zeros_like(x)

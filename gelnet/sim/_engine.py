@@ -231,6 +231,7 @@ class _Run:
         self.pos = self.vel = self.force = self.image = self.disp = None
         self.pi = self.pj = None
         self.tab = self.prm = None
+        self.zeta = None
         self.gsd = self.log = None
         self.last_frame_step = -1
         self.last_log_step = -1
@@ -261,11 +262,26 @@ class _Run:
 
         return _kernels
 
+    def stage_zeta(self):
+        """Langevin frictions of the current stage.
+
+        Implicit: Stokes 6 pi eta0 a on every colloid, always. Explicit: none (the DPD thermostat), except
+        during "equilibrate", where every particle gets a friction of 10 m per time unit so that the heat of
+        the initial structure relaxing is removed in ~0.1 time units instead of ~1.
+        """
+        s = self.sysd
+        if self.scene.fidelity == "implicit":
+            return s["zeta"]
+        if self.stages[self.stage_index].name == "equilibrate":
+            return 10.0 * s["mass"]
+        return np.zeros(self.n)
+
     def enter_stage(self):
         """Switch parameters to the current stage: new table, new pair list, fresh forces."""
         st = self.stages[self.stage_index]
         K = self._k()
         self.tab, self.prm = pair_table(self.scene, st)
+        self.zeta = self.stage_zeta()
         old_rate = self.state[1]
         if st.rate != old_rate:
             # the implicit solvent is taken to be in steady shear from the start: add the affine profile
@@ -274,7 +290,7 @@ class _Run:
         self.pi, self.pj = K.build_pairs(self.pos, self.sysd["typ"], self.sysd["radii"], self.box, self.tab, SKIN)
         self.disp[:] = 0.0
         self.state[2] = self.state[0]
-        self.state[4] = K.compute_forces(self.pos, self.vel, self.sysd["typ"], self.sysd["radii"], self.sysd["zeta"],
+        self.state[4] = K.compute_forces(self.pos, self.vel, self.sysd["typ"], self.sysd["radii"], self.zeta,
                                          self.pi, self.pj, self.box, self.tab, self.prm, st.rate, self.seed,
                                          self.step, self.force, self.virial)
 
@@ -282,7 +298,7 @@ class _Run:
         K = self._k()
         s = self.sysd
         self.pi, self.pj = K.run_steps(self.pos, self.vel, self.force, self.image, s["typ"], s["radii"], s["mass"],
-                                       s["zeta"], self.pi, self.pj, self.disp, self.box, self.tab, self.prm,
+                                       self.zeta, self.pi, self.pj, self.disp, self.box, self.tab, self.prm,
                                        self.state, self.seed, self.step, nsteps, SKIN, self.virial)
         self.step += nsteps
         if not np.all(np.isfinite(self.pos[:4])) or not np.isfinite(self.state[4]):
@@ -317,6 +333,7 @@ class _Run:
             "gelnet/stage": np.array([self.stage_index], dtype=np.int64),
             "gelnet/kappa": np.array([st.kappa]),
             "gelnet/time": np.array([self.step * self.dt]),
+            "gelnet/momentum": (self.sysd["mass"][:, None] * self.vel).sum(axis=0),
         }
 
     def _gsd_frame(self, with_particles: bool):
@@ -385,6 +402,7 @@ class _Run:
         _truncate_gsd(self.out / self.scene.output.log, self.n_logs)
         if self.stage_index < len(self.stages):
             self.tab, self.prm = pair_table(self.scene, self.stages[self.stage_index])
+            self.zeta = self.stage_zeta()
 
     # -------------------------------------------------------------- main loop
     def loop(self, *, entered: bool, kill_at=None):
@@ -440,26 +458,35 @@ def _fmt_time(seconds):
 
 
 def _place_solvent(colloid_pos, colloid_radii, n, L, rng):
-    """Uniform solvent beads outside every colloid (rejection against a coarse check)."""
-    out = np.empty((0, 3))
+    """``n`` solvent beads on a jittered simple-cubic lattice outside every colloid.
+
+    Random (ideal-gas) bead positions carry ~3 kT per bead of excess DPD repulsion at rho = 3 and
+    A = 25 kT, which heats the fluid for several time units; lattice sites start near the fluid's
+    energy. Sites inside colloids are dropped and ``n`` of the rest chosen at random.
+    """
     from scipy.spatial import cKDTree
 
-    tree = cKDTree(colloid_pos + L / 2, boxsize=L) if len(colloid_pos) else None
-    amax = float(colloid_radii.max()) if len(colloid_radii) else 0.0
-    while len(out) < n:
-        trial = (rng.random((max(2 * (n - len(out)), 64), 3)) - 0.5) * L
-        if tree is not None:
-            ok = np.ones(len(trial), bool)
-            hits = tree.query_ball_point(np.mod(trial + L / 2, L), amax)
-            for k, h in enumerate(hits):
-                if h:
-                    d = colloid_pos[h] - trial[k]
-                    d -= L * np.rint(d / L)
-                    if np.any(np.sqrt((d * d).sum(1)) < colloid_radii[h]):
-                        ok[k] = False
-            trial = trial[ok]
-        out = np.vstack([out, trial])
-    return out[:n]
+    free = 1.0 - float(np.sum(4 / 3 * np.pi * colloid_radii**3)) / L**3
+    # ~80 % of the sites filled: vacancies and jitter keep it disordered, and its DPD energy is close to the
+    # equilibrium fluid's at rho = 3, A = 25 kT (a full lattice is lower and melts slowly, cooling the fluid)
+    m = int(np.ceil((n / (0.8 * max(free, 1e-3))) ** (1 / 3)))
+    while True:
+        g = (np.arange(m) + 0.5) / m * L - L / 2
+        sites = np.stack(np.meshgrid(g, g, g, indexing="ij"), axis=-1).reshape(-1, 3)
+        ok = np.ones(len(sites), bool)
+        if len(colloid_pos):
+            tree = cKDTree(np.mod(sites + L / 2, L), boxsize=L)
+            for c, a in zip(colloid_pos, colloid_radii):
+                for k in tree.query_ball_point(np.mod(c + L / 2, L), a):
+                    ok[k] = False
+        sites = sites[ok]
+        if len(sites) >= n:
+            break
+        m += 1
+    pick = np.sort(rng.choice(len(sites), size=n, replace=False))
+    jitter = (rng.random((n, 3)) - 0.5) * 0.3 * (L / m)
+    out = sites[pick] + jitter
+    return out - L * np.floor(out / L + 0.5)
 
 
 def _default_out(scene: Scene) -> Path:
@@ -551,8 +578,9 @@ def run(scene, *, engine: str | None = None, out=None, resume: bool = False, pro
         r.log.flush()
         raise
     finally:
-        r.gsd.close()
+        # the log first: the trajectory is then the newest file of the run directory
         r.log.close()
+        r.gsd.close()
     _write_status(out, scene, "complete", r.step, wall=wall)
     return SimulationResult(
         run_id=scene.run_id, directory=out, trajectory=out / scene.output.gsd, log=out / scene.output.log,

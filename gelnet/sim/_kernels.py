@@ -140,7 +140,8 @@ def pair_scalar(h, r, evij, theta, ti, tj, tab, prm):
 
 
 @njit(cache=True, inline="always")
-def _minimg(dx, dy, dz, Lx, Ly, Lz, xy):
+def _minimg_n(dx, dy, dz, Lx, Ly, Lz, xy):
+    """Minimum image and the y image shift ny (the image of j is x_j + ny a2 + ...)."""
     nz = np.rint(dz / Lz)
     dz -= nz * Lz
     ny = np.rint(dy / Ly)
@@ -148,14 +149,22 @@ def _minimg(dx, dy, dz, Lx, Ly, Lz, xy):
     dx -= ny * xy * Ly
     nx = np.rint(dx / Lx)
     dx -= nx * Lx
+    return dx, dy, dz, ny
+
+
+@njit(cache=True, inline="always")
+def _minimg(dx, dy, dz, Lx, Ly, Lz, xy):
+    dx, dy, dz, ny = _minimg_n(dx, dy, dz, Lx, Ly, Lz, xy)
     return dx, dy, dz
 
 
 @njit(cache=True)
-def pair_forces(pos, vel, typ, radii, pi, pj, box, tab, prm, seed, step, force, virial):
+def pair_forces(pos, vel, typ, radii, pi, pj, box, tab, prm, seed, step, force, virial, rate):
     """Accumulate pair forces of the pair list into ``force`` (N, 3) and ``virial`` (6,); return the energy.
 
-    ``box`` = (Lx, Ly, Lz, xy). ``force`` and ``virial`` are overwritten (zeroed first).
+    ``box`` = (Lx, Ly, Lz, xy). ``force`` and ``virial`` are overwritten (zeroed first). Under Lees-Edwards
+    shear at ``rate`` the image of j across a y face moves with v_j + ny rate Ly x: relative velocities of
+    dissipative terms use it.
     """
     n = pos.shape[0]
     for p in range(n):
@@ -171,7 +180,8 @@ def pair_forces(pos, vel, typ, radii, pi, pj, box, tab, prm, seed, step, force, 
         j = pj[q]
         ti = typ[i]
         tj = typ[j]
-        dx, dy, dz = _minimg(pos[i, 0] - pos[j, 0], pos[i, 1] - pos[j, 1], pos[i, 2] - pos[j, 2], Lx, Ly, Lz, xy)
+        dx, dy, dz, ny = _minimg_n(pos[i, 0] - pos[j, 0], pos[i, 1] - pos[j, 1], pos[i, 2] - pos[j, 2],
+                                   Lx, Ly, Lz, xy)
         r2 = dx * dx + dy * dy + dz * dz
         r = np.sqrt(r2)
         h = r - radii[i] - radii[j]
@@ -180,7 +190,7 @@ def pair_forces(pos, vel, typ, radii, pi, pj, box, tab, prm, seed, step, force, 
         ex = dx / r
         ey = dy / r
         ez = dz / r
-        evij = ex * (vel[i, 0] - vel[j, 0]) + ey * (vel[i, 1] - vel[j, 1]) + ez * (vel[i, 2] - vel[j, 2])
+        evij = ex * (vel[i, 0] - vel[j, 0] + ny * rate * Ly) + ey * (vel[i, 1] - vel[j, 1]) + ez * (vel[i, 2] - vel[j, 2])
         theta = 0.0
         if tab[T_GAMMA, ti, tj] != 0.0 or tab[T_LUB, ti, tj] != 0.0:
             theta = pair_noise(seed, step, i, j)
@@ -363,7 +373,7 @@ def flip_tilt(image, box):
 
 @njit(cache=True)
 def compute_forces(pos, vel, typ, radii, zeta, pi, pj, box, tab, prm, rate, seed, step, force, virial):
-    e = pair_forces(pos, vel, typ, radii, pi, pj, box, tab, prm, seed, step, force, virial)
+    e = pair_forces(pos, vel, typ, radii, pi, pj, box, tab, prm, seed, step, force, virial, rate)
     langevin_forces(pos, vel, zeta, prm[P_KT], prm[P_DT], rate, seed, step, force)
     return e
 

@@ -87,7 +87,7 @@ def pair_scalar(h, r, evij, theta, ti, tj, tab, prm):
     return f, u
 
 
-def pair_forces(pos, vel, typ, radii, pi, pj, box, tab, prm, seed, step, force, virial):
+def pair_forces(pos, vel, typ, radii, pi, pj, box, tab, prm, seed, step, force, virial, rate=0.0):
     """numpy twin of _kernels.pair_forces (same arguments, same outputs)."""
     Lx, Ly, Lz, xy = box[:4]
     d = pos[pi] - pos[pj]
@@ -101,9 +101,11 @@ def pair_forces(pos, vel, typ, radii, pi, pj, box, tab, prm, seed, step, force, 
     ti, tj = typ[pi], typ[pj]
     h = r - radii[pi] - radii[pj]
     keep = (h < tab[T_RCUT, ti, tj]) & (r > 0)
-    pi, pj, d, r, h, ti, tj = pi[keep], pj[keep], d[keep], r[keep], h[keep], ti[keep], tj[keep]
+    pi, pj, d, r, h, ti, tj, ny = pi[keep], pj[keep], d[keep], r[keep], h[keep], ti[keep], tj[keep], ny[keep]
     e = d / r[:, None]
-    evij = np.sum(e * (vel[pi] - vel[pj]), axis=1)
+    dv = vel[pi] - vel[pj]
+    dv[:, 0] += ny * rate * Ly  # Lees-Edwards: the image of j across a y face streams at + ny rate Ly
+    evij = np.sum(e * dv, axis=1)
     noisy = (tab[T_GAMMA, ti, tj] != 0) | (tab[T_LUB, ti, tj] != 0)
     theta = np.where(noisy, pair_noise(seed, step, pi, pj), 0.0)
     f, u = pair_scalar(h, r, evij, theta, ti, tj, tab, prm)

@@ -19,11 +19,14 @@ _NORMALIZED = ("none", "bonds", "pairs")
 
 # Measured on gel-like networks from benchmarks/gelgen.py (benchmarks/bench_topology.py, 2 cores):
 # fraction of sources k/N -> Jaccard overlap of the sampled top-10 % set with the exact one, for each
-# system size, mean over 3 seeds. sampling_for_overlap interpolates the *worse* of the sizes.
+# system size (docs/topology.md). sampling_for_overlap interpolates the *worse* of the sizes.
 _MEASURED_OVERLAP = {
-    # N: ((k/N, ...), (overlap, ...))
-    2000: ((0.05, 0.1, 0.25, 0.5, 1.0), (0.66, 0.75, 0.86, 0.93, 1.0)),
-    16000: ((0.00625, 0.0125, 0.03125, 0.0625, 0.125, 0.25, 0.5, 1.0), (0.62, 0.69, 0.78, 0.84, 0.89, 0.93, 0.96, 1.0)),
+    # N: ((k/N, ...), (mean overlap, ...)); 3 seeds at 2k, 2 at 16k; k = N is exact
+    2000: ((0.05, 0.1, 0.25, 0.5, 1.0), (0.759, 0.864, 0.942, 0.966, 1.0)),
+    16000: (
+        (0.00625, 0.0125, 0.03125, 0.0625, 0.125, 0.25, 0.5, 1.0),
+        (0.772, 0.749, 0.790, 0.836, 0.920, 0.948, 0.967, 1.0),
+    ),
 }
 
 
@@ -165,7 +168,8 @@ def edge_betweenness(
     Cost O(N_sources * n_bonds) time and O(n_threads * n_bonds) memory. Path counts
     are float64 (exact up to 2**53, correctly rounded beyond, no overflow below
     ~1e308), so long ladders whose path counts pass 2**63 stay correct. Measured:
-    exact EBC of a 16k-particle gel in ≈ 2-3 s on 2 cores (docs/topology.md).
+    exact EBC of a 16k-particle gel costs ≈ 15 s of CPU time on one core
+    of this machine, i.e. ≈ 7-8 s on 2 free cores (igraph ≈ 50 s; docs/topology.md).
 
     Examples
     --------

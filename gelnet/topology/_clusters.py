@@ -242,6 +242,16 @@ def _mixture():
     return GaussianMixture, ConvergenceWarning
 
 
+def _one_blas_thread():
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover - scikit-learn depends on threadpoolctl
+        from contextlib import nullcontext
+
+        return nullcontext()
+    return threadpool_limits(limits=1, user_api="blas")
+
+
 def _k_seed(base: int, k: int) -> int:
     return int(np.random.SeedSequence([int(base), int(k)]).generate_state(1)[0] & 0x7FFFFFFF)
 
@@ -316,7 +326,7 @@ def gaussian_mixture_bic(
         gm = GaussianMixture(
             n_components=k, covariance_type="full", n_init=inits, max_iter=max_iter, random_state=_k_seed(base, k)
         )
-        with warnings.catch_warnings():
+        with warnings.catch_warnings(), np.errstate(under="ignore"):
             warnings.simplefilter("ignore", ConvergenceWarning)
             gm.fit(X)
         return gm
@@ -324,14 +334,18 @@ def gaussian_mixture_bic(
     def bic(k):
         gm = fit(k)
         converged[k] = bool(gm.converged_)
-        return gm.bic(X)
+        with np.errstate(under="ignore"):
+            return gm.bic(X)
 
-    kbest, cache = search_k(bic, k_min, k_max, k_search)
-    gm = fit(kbest, n_init)
+    # 10x10 covariances: BLAS threads only add overhead (9x slower measured on a loaded 2-core machine)
+    with _one_blas_thread():
+        kbest, cache = search_k(bic, k_min, k_max, k_search)
+        gm = fit(kbest, n_init)
     ks = sorted(cache)
     table = pd.DataFrame({"k": ks, "bic": [cache[k] for k in ks], "converged": [converged[k] for k in ks]})
     n_bad = int((~table["converged"]).sum()) + (0 if gm.converged_ else 1)
-    return gm.predict(X).astype(np.int64), kbest, table, float(gm.bic(X)), n_bad
+    with np.errstate(under="ignore"):  # scikit-learn's log-sum-exp underflows harmlessly
+        return gm.predict(X).astype(np.int64), kbest, table, float(gm.bic(X)), n_bad
 
 
 # ----------------------------------------------------------------------------- validation
@@ -745,7 +759,9 @@ def _empty_events():
 
 def _umap(vectors, dims, neighbors, epochs, seed):
     try:
-        import umap
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ImportWarning)  # "Tensorflow not installed; ParametricUMAP ..."
+            import umap
     except ImportError:  # pragma: no cover
         raise MissingDependencyError("clusters needs umap-learn. Install it with `pip install gelnet[clusters]`.") from None
     import inspect
@@ -763,7 +779,7 @@ def _umap(vectors, dims, neighbors, epochs, seed):
         n_jobs=1,
         **extra,
     )
-    with warnings.catch_warnings(record=True) as caught:
+    with warnings.catch_warnings(record=True) as caught, np.errstate(under="ignore"), _one_blas_thread():
         warnings.simplefilter("always")
         out = reducer.fit_transform(vectors)
     notes = sorted({f"umap: {w.message}" for w in caught})

@@ -150,18 +150,19 @@ def node_embedding(
     else:
         walks = check_array(walks, "walks", func, shape=(None, None), dtype=np.int64)
     w2v_seed = int(rng.integers(0, 2**31 - 1))
-    model = Word2Vec(
-        _WalkCorpus(walks),
-        vector_size=dimensions,
-        window=window,
-        min_count=1,
-        sg=1,
-        hs=0,
-        negative=negative,
-        epochs=epochs,
-        seed=w2v_seed,
-        workers=workers,
-    )
+    with np.errstate(under="ignore"):
+        model = Word2Vec(
+            _WalkCorpus(walks),
+            vector_size=dimensions,
+            window=window,
+            min_count=1,
+            sg=1,
+            hs=0,
+            negative=negative,
+            epochs=epochs,
+            seed=w2v_seed,
+            workers=workers,
+        )
     kv = model.wv
     missing = [int(n) for n in nodes if n not in kv.key_to_index]
     if missing:

@@ -184,8 +184,8 @@ def tetrahedra(network: ContactNetwork, *, method: str = "auto") -> Tetrahedra:
     Notes
     -----
     Cost O(sum over bonds of |N(a) ∩ N(b)|^2 log z): linear in the number of bonds
-    for gels (coordination z ≈ 6); ≈ 10 ms for a 16k-particle gel
-    (docs/topology.md).
+    for gels (coordination z ≈ 6); 8-25 ms for a 16k-particle gel on 2
+    shared cores, ≈ 90× faster than igraph's ``cliques(4, 4)`` (docs/topology.md).
 
     Examples
     --------

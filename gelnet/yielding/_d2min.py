@@ -15,7 +15,7 @@ from ._kinematics import affine_map, pair_separations, resolve_strain
 
 __all__ = ["D2minResult", "D2minSeries", "d2min", "d2min_series", "neighbor_pairs"]
 
-_METHODS = ("numpy", "loop")
+_METHODS = ("numba", "numpy", "loop")
 
 
 @dataclass(frozen=True, eq=False)
@@ -67,7 +67,9 @@ def neighbor_pairs(frame: Frame, cutoff: float, func: str = "neighbor_pairs"):
                 f"twice the cutoff {cutoff:g}."
             )
     s = box.fractional(frame.positions)
-    i, j, vec, _ = K.cell_list_contacts(s, box.matrix, box.periodic, np.zeros(frame.n_particles), cutoff, cutoff)
+    radii = np.zeros(frame.n_particles)
+    radii.setflags(write=False)  # same numba signature as contact_network's (read-only radii): no second compile
+    i, j, vec, _ = K.cell_list_contacts(s, box.matrix, box.periodic, radii, cutoff, cutoff)
     order = np.lexsort((j, i))
     return i[order].astype(np.int64), j[order].astype(np.int64), np.ascontiguousarray(vec[order])
 
@@ -99,6 +101,17 @@ def _d2min_numpy(p, q, d0, d, n, min_neighbors, max_condition):
     vals = np.bincount(p, weights=np.einsum("pa,pa->p", r, r), minlength=n)
     vals[~valid] = np.nan
     return vals, valid, count
+
+
+def _d2min_pairs(method, pos, i, j, d0, F, lat, n, min_neighbors, max_condition):
+    """D²min from undirected reference pairs with the numba kernel or the vectorised numpy path."""
+    if method == "numba":
+        from ._d2min_kernels import d2min_frame
+
+        return d2min_frame(pos, i, j, d0, F, lat, n, min_neighbors, max_condition)
+    d = pair_separations(d0, pos[j] - pos[i], F, lat)
+    p, q, dd0 = _directed(i, j, d0)
+    return _d2min_numpy(p, q, dd0, np.concatenate([d, -d]), n, min_neighbors, max_condition)
 
 
 def _d2min_loop(ref: Frame, pos_cur, lat_box, F, cutoff, min_neighbors, max_condition):
@@ -143,7 +156,7 @@ def d2min(
     cutoff: float,
     strain_change: float | None = None,
     lattice: str = "box",
-    method: str = "numpy",
+    method: str = "numba",
     min_neighbors: int = 3,
     max_condition: float = 1e8,
 ) -> D2minResult:
@@ -172,10 +185,11 @@ def d2min(
         the plain tilt difference (no flips). Needed to undo tilt flips.
     lattice : {"box", "strain"}
         See :func:`affine_map`.
-    method : {"numpy", "loop"}
-        Vectorised normal equations over a cell-list neighbour list (default), or a
-        plain per-particle loop with brute-force neighbours and ``numpy.linalg.lstsq``
-        (the reference; O(N²)).
+    method : {"numba", "numpy", "loop"}
+        ``"numba"`` (default): a compiled two-pass kernel over the cell-list
+        neighbour pairs; ``"numpy"``: the same normal equations vectorised with numpy;
+        ``"loop"``: a plain per-particle loop with brute-force neighbours and
+        ``numpy.linalg.lstsq`` (the reference; O(N²)).
     min_neighbors : int, default 3
     max_condition : float, default 1e8
         Particles whose X has a condition number above this are flagged invalid
@@ -188,7 +202,8 @@ def d2min(
 
     Notes
     -----
-    Cost O(N z) for ``method="numpy"`` (z neighbours per particle).
+    Cost O(N z) for "numba" and "numpy" (z neighbours per particle); the numba
+    kernel is ~5-10x faster than the numpy path at 16k particles (docs/yielding.md).
 
     References
     ----------
@@ -218,9 +233,7 @@ def d2min(
         vals, valid, count = _d2min_loop(ref, pos, lat, F, cutoff, min_neighbors, max_condition)
     else:
         i, j, d0 = neighbor_pairs(ref, cutoff, func)
-        p, q, dd0 = _directed(i, j, d0)
-        d = pair_separations(dd0, pos[q] - pos[p], F, lat)
-        vals, valid, count = _d2min_numpy(p, q, dd0, d, ref.n_particles, min_neighbors, max_condition)
+        vals, valid, count = _d2min_pairs(method, pos, i, j, d0, F, lat, ref.n_particles, min_neighbors, max_condition)
     return D2minResult(vals, valid, count, np.array(ref.ids), cutoff)
 
 
@@ -261,9 +274,8 @@ class D2minSeries:
 def _d2min_worker(frame: Frame, ctx: dict, k: int):
     pos, _ = aligned(frame, match_ids(ctx["ids"], frame, "d2min_series"))
     F, lat = affine_map(ctx["box"], frame.box, ctx["strain"][k], lattice=ctx["lattice"])
-    p, q, d0 = ctx["p"], ctx["q"], ctx["d0"]
-    d = pair_separations(d0, pos[q] - pos[p], F, lat)
-    vals, valid, _ = _d2min_numpy(p, q, d0, d, len(ctx["ids"]), ctx["min_neighbors"], ctx["max_condition"])
+    vals, valid, _ = _d2min_pairs(ctx["method"], pos, ctx["i"], ctx["j"], ctx["d0"], F, lat, len(ctx["ids"]),
+                                  ctx["min_neighbors"], ctx["max_condition"])
     rows = []
     for name, m in ctx["classes"].items():
         mv = m & valid
@@ -290,6 +302,7 @@ def d2min_series(
     lattice: str = "box",
     min_neighbors: int = 3,
     max_condition: float = 1e8,
+    method: str = "numba",
     keep_values: bool = False,
     backend: str = "serial",
     n_jobs: int | None = None,
@@ -319,6 +332,8 @@ def d2min_series(
         Frame selection (not both styles).
     strain, strain_key, shear_rate :
         Strain source (see :func:`displacements`).
+    method : {"numba", "numpy"}
+        Per-frame implementation (see :func:`d2min`).
     keep_values : bool
         Keep the (F, N) per-particle values.
     backend, n_jobs, progress :
@@ -335,7 +350,9 @@ def d2min_series(
     Cost O(F N z); frames are independent, so the process backend scales with cores.
     """
     func = "d2min_series"
-    cutoff, min_neighbors, max_condition = _check_common(cutoff, min_neighbors, max_condition, "numpy", func)
+    cutoff, min_neighbors, max_condition = _check_common(cutoff, min_neighbors, max_condition, method, func)
+    if method == "loop":
+        raise InvalidInputError(f"The 'method' parameter of {func} must be 'numba' or 'numpy'. Got 'loop' instead.")
     src = as_source(trajectory, func, open_options=open_options)
     try:
         n = len(src)
@@ -354,9 +371,8 @@ def d2min_series(
         else:
             part = {"all": np.ones(ref.n_particles, dtype=bool)}
         i, j, d0 = neighbor_pairs(ref, cutoff, func)
-        p, q, dd0 = _directed(i, j, d0)
         ctx = dict(
-            ids=np.array(ref.ids), box=ref.box, strain=dgam, lattice=lattice, p=p, q=q, d0=dd0,
+            ids=np.array(ref.ids), box=ref.box, strain=dgam, lattice=lattice, i=i, j=j, d0=d0, method=method,
             min_neighbors=min_neighbors, max_condition=max_condition, classes=part, keep=bool(keep_values),
         )
         out = map_frames(_d2min_worker, src, idx, ctx, backend=backend, n_jobs=n_jobs, progress=progress, desc=func, func=func)

@@ -175,7 +175,8 @@ def stress_overshoot(
        Default window: 1/20 of the strain range.
     2. **Peak**: the first interior local maximum m of the smoothed curve s whose
        following drop -- from s[m] down to the minimum of s after m and before s next
-       exceeds s[m] -- is at least ``min_drop`` times the range ``max(s) - min(s)``.
+       exceeds s[m] -- is at least ``min_drop`` times the range ``max(s) - min(s)``
+       (on a flat top, its middle sample).
        Noise bumps on the rising elastic branch fail this test because their drop is
        measured against the whole curve's range, not against their own height.
 
@@ -252,6 +253,10 @@ def stress_overshoot(
             continue
         d = s[k] - seg.min()
         if rng > 0 and d >= need and d > 0:
+            left = k
+            while left > 0 and s[left - 1] == s[k]:  # flat top (running medians make them): take its middle
+                left -= 1
+            k = (left + k) // 2
             return Overshoot(True, float(x[k]), float(s[k]), float(y[k]), int(k), d / rng, s, npts)
     warnings.warn(
         f"{func} found no maximum followed by a drop of at least {min_drop:.0%} of the stress range; the curve may be "

@@ -24,7 +24,7 @@ def test_zero_for_affine_shear_across_tilt_flips(any_box, gamma, rng, shear_tool
     ref = random_frame(any_box, rng, n=300)
     frames, _ = shear_tools["sheared_frames"](ref, [0.0, gamma])
     cur = shear_tools["shuffled"](frames[1], rng)
-    for method in ("numpy", "loop") if gamma == 2.7 else ("numpy",):
+    for method in ("numba", "numpy", "loop") if gamma == 2.7 else ("numba", "numpy"):
         res = d2min(ref, cur, cutoff=3.0, method=method)
         assert res.valid.sum() > 250
         assert np.nanmax(res.values) < 1e-18 * 3.0**2 * 30
@@ -65,7 +65,7 @@ def test_analytic_single_displaced_neighbour(rng):
     new = moved @ A.T
     cur_box = box.sheared(box.xy + 1.7 - np.rint(box.xy + 1.7))
     cur = gelnet.Frame(cur_box.wrap(new), 0.5, cur_box, strain=1.7)
-    for method in ("numpy", "loop"):
+    for method in ("numba", "numpy", "loop"):
         res = d2min(ref, cur, cutoff=1.2 * a, method=method)
         assert res.valid[0] and not res.valid[1:].any()  # the shell particles have one neighbour each
         assert res.n_neighbors[0] == 6
@@ -80,12 +80,13 @@ def test_numpy_matches_loop_reference(boxname, rng, shear_tools):
     w = np.zeros((2, 250, 3))
     w[1] = rng.normal(0, 0.3, size=(250, 3))
     frames, _ = shear_tools["sheared_frames"](ref, [0.0, 1.3], nonaffine=w)
-    a = d2min(ref, frames[1], cutoff=3.0)
     b = d2min(ref, frames[1], cutoff=3.0, method="loop")
-    np.testing.assert_array_equal(a.valid, b.valid)
-    np.testing.assert_array_equal(a.n_neighbors, b.n_neighbors)
-    np.testing.assert_allclose(a.values[a.valid], b.values[b.valid], rtol=1e-8, atol=1e-12)
-    assert np.all(a.values[a.valid] > 0)
+    for method in ("numba", "numpy"):
+        a = d2min(ref, frames[1], cutoff=3.0, method=method)
+        np.testing.assert_array_equal(a.valid, b.valid)
+        np.testing.assert_array_equal(a.n_neighbors, b.n_neighbors)
+        np.testing.assert_allclose(a.values[a.valid], b.values[b.valid], rtol=1e-8, atol=1e-12)
+    assert np.all(b.values[b.valid] > 0)
 
 
 def test_coplanar_and_sparse_particles_are_flagged_not_poisoning():
@@ -96,6 +97,8 @@ def test_coplanar_and_sparse_particles_are_flagged_not_poisoning():
     ref = gelnet.Frame(np.vstack([plane, cluster]), 0.3, box)
     cur = ref.replace(positions=ref.positions + np.r_[np.zeros((5, 3)), 0.05 * np.eye(3)[[0, 1, 2, 0, 1, 2, 0]]])
     res = d2min(ref, cur, cutoff=1.05)
+    res2 = d2min(ref, cur, cutoff=1.05, method="numpy")
+    np.testing.assert_array_equal(res.valid, res2.valid)
     assert not res.valid[0]  # coplanar shell: X singular
     assert res.valid[5]  # centre of the 3-D cluster
     assert not res.valid[1:5].any()  # one neighbour each
@@ -153,6 +156,7 @@ def test_series_matches_two_frame_d2min_and_class_means(rng, shear_tools):
 def test_series_process_and_dask_backends_equal_serial(rng, shear_tools):
     ref, frames, _ = _series_frames(rng, shear_tools)
     a = d2min_series(frames, cutoff=2.5).table
+    np.testing.assert_allclose(a["mean"], d2min_series(frames, cutoff=2.5, method="numpy").table["mean"], rtol=1e-10)
     b = d2min_series(frames, cutoff=2.5, backend="processes", n_jobs=2).table
     np.testing.assert_allclose(a["mean"], b["mean"], rtol=1e-12, atol=1e-20)
     pytest.importorskip("dask")

@@ -1,0 +1,228 @@
+"""shear_modulus: relaxed modulus against finite-difference shear, zero modes, solvers, invariances, classes."""
+
+import warnings
+
+import networkx as nx
+import numpy as np
+import pandas as pd
+import pytest
+
+import gelnet
+from gelnet.errors import EmptyNetworkError
+from gelnet.mechanics import HarmonicSpring, Morse, minimize, shear_modulus
+from gelnet.topology import ContactNetwork, contact_network
+
+from mechanics.mech_reference import (
+    fcc_positions,
+    morse_model,
+    newton_relax,
+    relaxed_modulus,
+    spring_model,
+)
+
+
+def _spring_network(rng, n=90, ratio=3.0):
+    """Random bimodal (1:ratio) points in a tilted periodic box, bonds within gap 0.15, springs at rest at contact,
+    relaxed at fixed bonds: an over-constrained, prestressed mechanical equilibrium."""
+    box = gelnet.Box(4.6, 4.8, 4.5, xy=0.2, xz=-0.1, yz=0.05)
+    radii = np.where(rng.random(n) < 0.5, 0.3, 0.3 * ratio)
+    frame = gelnet.Frame(box.cartesian(rng.random((n, 3)) - 0.5), radii, box)
+    while True:  # drop particles with < 4 bonds (local floppy modes), until none is left
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # deep overlaps are fine for springs
+            net = contact_network(frame, delta=0.15)
+        keep = net.degree >= 4
+        if keep.all():
+            break
+        frame = frame.select(keep)
+        radii = frame.radii
+    model = spring_model(box, radii, net.i, net.j)
+    x = minimize(frame, potential=HarmonicSpring(k=1.0), network=net, fmax=1e-5, eigenvalues=0).frame.positions
+    x = newton_relax(model, x.ravel())
+    return frame.replace(positions=x.reshape(-1, 3)), net, model
+
+
+def _morse_crystal(rng, kappa, cells=2):
+    """FCC with 4 % polydisperse radii and jittered sites, nearest-neighbour Morse bonds, relaxed: disordered,
+    prestressed, rigid."""
+    pos, box = fcc_positions(cells, 2 * np.sqrt(2))
+    n = len(pos)
+    radii = 1.0 + (60.0 / kappa) * rng.uniform(-0.02, 0.02, n)
+    pos = box.wrap(pos + (60.0 / kappa) * rng.normal(scale=0.01, size=pos.shape))
+    frame = gelnet.Frame(pos, radii, box)
+    net = contact_network(frame, delta=0.3)
+    pot = Morse(D0=1.2, kappa=kappa, cutoff=2.0)
+    model = morse_model(box, radii, net.i, net.j, kappa)
+    x = minimize(frame, potential=pot, network=net, fmax=1e-7, eigenvalues=0).frame.positions
+    x = newton_relax(model, x.ravel(), gtol=1e-10 * kappa)
+    return frame.replace(positions=x.reshape(-1, 3)), net, model, pot
+
+
+def test_spring_network_matches_finite_difference_shear(rng):
+    """(1/V) d^2E/dgamma^2 of the relaxed network (bonds fixed) = G_A_full - G_NA = G_full, to 1e-4.
+
+    The network is prestressed, so the paper's G = G_A - G_NA differs from it by sigma_yy."""
+    frame, net, model = _spring_network(rng)
+    res = shear_modulus(frame, potential=HarmonicSpring(k=1.0), network=net)
+    fd = relaxed_modulus(model, frame.positions.ravel(), eps=1e-4)
+    assert res.G_full == pytest.approx(fd, rel=1e-4)
+    assert res.G_full == pytest.approx(res.G + res.sigma_yy, rel=1e-12)
+    assert res.G_NA > 0.1 * res.G_A  # the non-affine term matters here
+    assert abs(res.sigma_yy) > 1e-3 * res.G_A  # and so does the stress term
+    assert res.diagnostics.residual < 1e-8
+
+
+@pytest.mark.parametrize("kappa", [60.0, 100.0, 200.0])
+def test_stiff_morse_network_matches_finite_difference_shear(kappa, rng):
+    frame, net, model, pot = _morse_crystal(rng, kappa)
+    res = shear_modulus(frame, potential=pot, network=net)
+    assert np.isfinite(res.G) and res.G_NA > 0
+    fd = relaxed_modulus(model, frame.positions.ravel(), eps=2e-4 * 60 / kappa)
+    assert res.G_full == pytest.approx(fd, rel=1e-4)
+
+
+def _add_floppy_parts(frame, net, rng):
+    """Add an isolated particle, a dangling 3-chain and a two-bond (V) particle, all bonds at rest (h = 0)."""
+    pos = [p for p in frame.positions]
+    radii = list(frame.radii)
+    n0 = len(pos)
+    edges = [(int(a), int(b)) for a, b in zip(net.i, net.j)]
+    pos.append(frame.box.cartesian([0.1, 0.2, 0.3]))  # isolated
+    radii.append(0.3)
+    prev = 0
+    for _ in range(3):  # dangling chain on particle 0
+        u = rng.normal(size=3)
+        u /= np.linalg.norm(u)
+        pos.append(pos[prev] + (radii[prev] + 0.3) * u)
+        radii.append(0.3)
+        edges.append((prev, len(pos) - 1))
+        prev = len(pos) - 1
+    # a V particle bonded to both ends of core bond 0, at rest length from each
+    a, b = edges[0]
+    ca, cb = pos[a], pos[a] + frame.box.minimum_image(pos[b] - pos[a])
+    ra, rb = radii[a] + 0.3, radii[b] + 0.3
+    d = cb - ca
+    D = np.linalg.norm(d)
+    e = d / D
+    t = (ra * ra - rb * rb + D * D) / (2 * D)
+    w = np.cross(e, rng.normal(size=3))
+    w /= np.linalg.norm(w)
+    pos.append(ca + t * e + np.sqrt(max(ra * ra - t * t, 0.0)) * w)
+    radii.append(0.3)
+    edges += [(a, len(pos) - 1), (b, len(pos) - 1)]
+    big = gelnet.Frame(frame.box.wrap(np.array(pos)), np.array(radii), frame.box)
+    i, j = np.array(edges).T
+    return big, ContactNetwork.from_edges(i, j, frame=big), n0
+
+
+def test_rattlers_and_floppy_parts_equal_removal_by_hand(rng):
+    frame, net, _ = _spring_network(rng, n=90)
+    pot = HarmonicSpring(k=1.0)
+    core = shear_modulus(frame, potential=pot, network=net)
+    big, bnet, n0 = _add_floppy_parts(frame, net, rng)
+    for solver in ("direct", "dense", "minres", "cg"):
+        res = shear_modulus(big, potential=pot, network=bnet, solver=solver)
+        assert res.G_full == pytest.approx(core.G_full, rel=1e-7), solver
+        assert res.G == pytest.approx(core.G, rel=1e-7), solver
+        # the extra bonds keep their own G_A and G_NA, which cancel
+        extra = res.per_bond[(res.per_bond.i >= n0) | (res.per_bond.j >= n0)]
+        assert len(extra) == 5
+        np.testing.assert_allclose(extra.G_A, extra.G_NA, rtol=1e-6, atol=1e-9 * core.G_A)
+        assert np.all(np.isfinite(res.displacement))
+    d = res.diagnostics
+    assert d.n_isolated >= 1 and d.n_dangling >= 3
+
+
+def test_solvers_agree_and_report_residuals(rng):
+    frame, net, _ = _spring_network(rng, n=90)
+    pot = HarmonicSpring(k=1.0)
+    ref = shear_modulus(frame, potential=pot, network=net, solver="dense")
+    for solver in ("direct", "minres", "cg"):
+        res = shear_modulus(frame, potential=pot, network=net, solver=solver, tol=1e-10)
+        assert res.G_NA == pytest.approx(ref.G_NA, rel=1e-7), solver
+        assert res.diagnostics.residual < 1e-7
+        np.testing.assert_allclose(res.per_bond.G_NA, ref.per_bond.G_NA, atol=1e-6 * abs(ref.per_bond.G_NA).max())
+    assert ref.diagnostics.n_zero_modes >= 3
+
+
+def test_per_bond_split_sums_translation_and_relabelling(rng):
+    frame, net, _ = _spring_network(rng, n=90)
+    pot = HarmonicSpring(k=1.0)
+    res = shear_modulus(frame, potential=pot, network=net)
+    pb = res.per_bond
+    assert pb.G_A.sum() == pytest.approx(res.G_A, rel=1e-12)
+    assert pb.G_NA.sum() == pytest.approx(res.G_NA, rel=1e-12)
+    assert res.G_NA == pytest.approx(float(np.sum(res.xi * res.displacement)) / res.volume, rel=1e-10)
+    # translation (wrapping across faces)
+    moved = frame.replace(positions=frame.box.wrap(frame.positions + rng.normal(size=3) * 3))
+    r2 = shear_modulus(moved, potential=pot, network=net)
+    assert r2.G_NA == pytest.approx(res.G_NA, rel=1e-9) and r2.G_A == pytest.approx(res.G_A, rel=1e-12)
+    # relabelling
+    perm = rng.permutation(frame.n_particles)
+    inv = np.argsort(perm)
+    pframe = frame.replace(positions=frame.positions[perm], radii=frame.radii[perm])
+    pnet = ContactNetwork.from_edges(inv[net.i], inv[net.j], frame=pframe)
+    r3 = shear_modulus(pframe, potential=pot, network=pnet)
+    assert r3.G_NA == pytest.approx(res.G_NA, rel=1e-9)
+    key = lambda a, b: np.minimum(a, b) * 10**6 + np.maximum(a, b)  # noqa: E731
+    orig = dict(zip(key(pb.i.to_numpy(), pb.j.to_numpy()), pb.G_NA))
+    mapped = key(perm[r3.per_bond.i.to_numpy()], perm[r3.per_bond.j.to_numpy()])
+    np.testing.assert_allclose(r3.per_bond.G_NA, [orig[k] for k in mapped], rtol=1e-6, atol=1e-9 * res.G_A)
+
+
+def test_by_class_with_tetrahedra_from_networkx(rng):
+    frame, net, _ = _spring_network(rng, n=90)
+    res = shear_modulus(frame, potential=HarmonicSpring(k=1.0), network=net)
+    g = net.to_networkx()
+    tet = np.zeros(net.n_bonds, bool)
+    for clique in nx.enumerate_all_cliques(g):
+        if len(clique) == 4:
+            for a in clique:
+                for b in clique:
+                    if a < b:
+                        tet[net.bond_id(a, b)] = True
+    assert tet.any()
+    bridge = np.where(rng.random(net.n_bonds) < 0.1, "SB", np.where(rng.random(net.n_bonds) < 0.1, "MB", "none"))
+    table = pd.DataFrame({"i": net.j, "j": net.i, "in_tetrahedron": tet, "high_ebc": rng.random(net.n_bonds) < 0.1,
+                          "bridge": bridge}).sample(frac=1.0, random_state=1)  # shuffled, reversed i/j
+    out = shear_modulus(frame, potential=HarmonicSpring(k=1.0), network=net, classes=table).classes.set_index("class")
+    ga, gna = res.per_bond.G_A.to_numpy(), res.per_bond.G_NA.to_numpy()
+    assert out.loc["tetrahedra", "G_A_sum"] == pytest.approx(ga[tet].sum())
+    assert out.loc["SB", "G_NA_mean"] == pytest.approx(gna[bridge == "SB"].mean())
+    other = ~(tet | (bridge != "none") | table.sort_index()["high_ebc"].to_numpy())
+    assert out.loc["other", "n_bonds"] == other.sum()
+    assert out.loc["tetrahedra", "G_A_rel"] == pytest.approx(1.0)
+    assert out.loc["MB", "G_A_rel"] == pytest.approx(ga[bridge == "MB"].mean() / ga[tet].mean())
+    sums = res.by_class({"tet": tet}, normalize="tet", statistic="sum").set_index("class")
+    assert sums.loc["other", "G_A_rel"] == pytest.approx(ga[~tet].sum() / ga[tet].sum())
+
+
+def test_single_bond_no_bonds_and_float32():
+    box = gelnet.Box.cube(10)
+    d = 2.0 / np.sqrt(2)
+    f = gelnet.Frame(np.array([[0, 0, 0], [d, d, 0]], dtype=np.float32), np.float32(1.0) * np.ones(2, np.float32), box)
+    assert f.positions.dtype == np.float64
+    pot = Morse()
+    res = shear_modulus(f, potential=pot, delta=0.01)
+    # one bond: a leaf, condensed exactly: G_NA V = c^2 / U'' with c = (U'' - U'/r) r n_x n_y
+    v = f.positions[1] - f.positions[0]
+    r = np.linalg.norm(v)
+    _, dU, d2U = pot.derivatives(r - 2.0, 1.0, 1.0)
+    c = (d2U - dU / r) * r * v[0] * v[1] / r**2
+    assert res.G_NA == pytest.approx(c * c / d2U / box.volume, rel=1e-10)
+    assert res.G_A == pytest.approx((d2U - dU / r) * r**2 * (v[0] * v[1] / r**2) ** 2 / box.volume, rel=1e-12)
+    with pytest.raises(EmptyNetworkError):
+        shear_modulus(gelnet.Frame([[0, 0, 0], [5, 0, 0]], 1.0, box), potential=Morse())
+
+
+def test_morse_gel_from_minimize_is_consistent(rng):
+    """A FIRE-quenched Morse crystal with free bonds: default bonds (pairs within 3/kappa) are in force balance."""
+    pos, box = fcc_positions(2, 2 * np.sqrt(2) * 1.003)
+    frame = gelnet.Frame(box.wrap(pos + rng.normal(scale=0.002, size=pos.shape)), 1.0, box)
+    pot = Morse()
+    out = minimize(frame, potential=pot, fmax=1e-9)
+    assert out.converged and out.n_negative == 0
+    res = shear_modulus(out.frame, potential=pot)
+    assert res.diagnostics.max_force < 1e-8
+    assert len(res.per_bond) == 6 * len(pos)
+    assert res.G > 0 and abs(res.G_NA) < 1e-6 * res.G_A

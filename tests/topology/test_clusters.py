@@ -1,0 +1,304 @@
+"""Clusters: k search vs exhaustive sweep, real-space validation rules, and the full pipeline on planted partitions."""
+
+from __future__ import annotations
+
+import networkx as nx
+import numpy as np
+import pytest
+from sklearn.metrics import adjusted_rand_score
+
+import gelnet
+from gelnet.topology import ContactNetwork, bridge_table, clusters, gaussian_mixture_bic, validate_clusters
+from gelnet.topology._clusters import search_k
+
+# ----------------------------------------------------------------------------- helpers
+
+
+def planted_network(rng, sizes, links, *, z=30.0, extra_component=0, isolated=0):
+    """Dense random clusters (each pair bonded with probability z/(n-1), connected), placed as
+    random 3D packings in balls along x in a periodic box, joined by ``links`` = [(a, b, n_bonds)].
+
+    Returns the network (with a frame) and the planted labels (-1 for the extra component and
+    isolated particles)."""
+    edges, labels, pos = [], [], []
+    off = 0
+    for c, n in enumerate(sizes):
+        while True:
+            iu = np.triu_indices(n, 1)
+            keep = rng.random(len(iu[0])) < z / (n - 1)
+            e = np.stack([iu[0][keep], iu[1][keep]], 1)
+            if nx.is_connected(nx.Graph(list(map(tuple, e)))) and len(nx.Graph(list(map(tuple, e)))) == n:
+                break
+        edges.append(e + off)
+        labels.append(np.full(n, c))
+        r = 3.0 * rng.random(n) ** (1 / 3)
+        d = rng.normal(size=(n, 3))
+        pos.append(np.array([12.0 * c - 24.0, 0.0, 0.0]) + d / np.linalg.norm(d, axis=1)[:, None] * r[:, None])
+        off += n
+    labels = np.concatenate(labels)
+    for a, b, m in links:
+        A = rng.choice(np.flatnonzero(labels == a), m, replace=False)
+        B = rng.choice(np.flatnonzero(labels == b), m, replace=False)
+        edges.append(np.stack([A, B], 1))
+    if extra_component:
+        iu = np.triu_indices(extra_component, 1)
+        edges.append(np.stack(iu, 1) + off)
+        pos.append(rng.random((extra_component, 3)) * 3 + [0, 20, 0])
+        off += extra_component
+    pos.append(rng.random((isolated, 3)) * 3 + [0, -20, 0])
+    n_tot = off + isolated
+    labels = np.concatenate([labels, np.full(n_tot - len(labels), -1)])
+    frame = gelnet.Frame(np.concatenate(pos), np.full(n_tot, 0.5), gelnet.Box.cube(80.0))
+    e = np.concatenate(edges)
+    return ContactNetwork.from_edges(e[:, 0], e[:, 1], frame=frame), labels
+
+
+def _connected_clusters(net, labels):
+    g = net.to_networkx()
+    return all(nx.is_connected(g.subgraph(np.flatnonzero(labels == c))) for c in np.unique(labels[labels >= 0]))
+
+
+def _same_partition(a, b):
+    return adjusted_rand_score(a, b) == 1.0
+
+
+# ----------------------------------------------------------------------------- k search
+
+
+@pytest.mark.parametrize("method", ["golden", "coarse-to-fine"])
+def test_search_finds_minimum_of_unimodal_curves(rng, method):
+    for _ in range(30):
+        k_max = int(rng.integers(5, 600))
+        k0 = int(rng.integers(1, k_max + 1))
+        slope = rng.uniform(0.5, 5.0)
+        noise = rng.uniform(0, slope / 2, k_max + 2)  # noisy but still strictly unimodal
+        shape = rng.choice(["abs", "log"])
+
+        def f(k):
+            base = abs(k - k0) if shape == "abs" else (np.log(k) - np.log(k0)) ** 2 * 1e4 + abs(k - k0)
+            return slope * base + noise[k]
+
+        kb, cache = search_k(f, 1, k_max, method)
+        ke, full = search_k(f, 1, k_max, "exhaustive")
+        assert kb == ke == k0
+        assert len(full) == k_max
+        if k_max > 100:
+            assert len(cache) < k_max / 3  # and it is much cheaper
+        assert all(cache[k] == full[k] for k in cache)
+
+
+def test_search_exhaustive_tie_goes_to_smallest_k():
+    kb, _ = search_k(lambda k: 0.0 if k in (4, 9) else 1.0, 1, 12, "exhaustive")
+    assert kb == 4
+
+
+def test_gmm_search_matches_exhaustive_on_planted_blobs(rng):
+    k_true = int(rng.integers(2, 6))
+    # well separated blobs with enough points per component that no fit degenerates
+    centres = rng.normal(scale=12.0, size=(k_true, 4))
+    pts = np.concatenate([c + rng.normal(size=(60, 4)) for c in centres])
+    truth = np.repeat(np.arange(k_true), 60)
+    seed = int(rng.integers(2**31))
+    lab_e, k_e, table_e, _, _ = gaussian_mixture_bic(pts, seed=seed, k_search="exhaustive", k_max=10, n_init=2)
+    assert k_e == k_true and list(table_e.k) == list(range(1, 11))
+    for method in ("golden", "coarse-to-fine"):
+        lab_s, k_s, table_s, bic_refit, _ = gaussian_mixture_bic(pts, seed=seed, k_search=method, k_max=10, n_init=2)
+        assert k_s == k_e
+        # the curve does not depend on the search: same BIC at every k both evaluated
+        merged = table_s.merge(table_e, on="k", suffixes=("_s", "_e"))
+        np.testing.assert_array_equal(merged.bic_s, merged.bic_e)
+        assert bic_refit <= table_s.set_index("k").bic[k_s] + 1e-9
+        assert adjusted_rand_score(truth, lab_s) == 1.0 and _same_partition(lab_s, lab_e)
+
+
+# ----------------------------------------------------------------------------- validation rules
+
+
+def _piece_network(big, small_pieces, links, frame=None):
+    """Cluster 0 = a path of ``big`` particles plus separate paths of the given sizes; clusters
+    1 and 2 are 5-cliques. ``links[p] = (bonds to cluster 1, bonds to cluster 2)`` for small piece p.
+    The big piece is bonded to cluster 1 so the graph is connected."""
+    edges, lab = [], []
+    nodes = 0
+
+    def path(n, label):
+        nonlocal nodes
+        ids = np.arange(nodes, nodes + n)
+        edges.extend(zip(ids[:-1], ids[1:]))
+        lab.extend([label] * n)
+        nodes += n
+        return ids
+
+    def clique(n, label):
+        nonlocal nodes
+        ids = np.arange(nodes, nodes + n)
+        edges.extend((a, b) for a in ids for b in ids if a < b)
+        lab.extend([label] * n)
+        nodes += n
+        return ids
+
+    big_ids = path(big, 0)
+    pieces = [path(s, 0) for s in small_pieces]
+    c1, c2 = clique(5, 1), clique(5, 2)
+    edges.append((big_ids[0], c1[0]))
+    edges.append((c1[1], c2[1]))
+    for ids, (n1, n2) in zip(pieces, links):
+        for t in range(n1):
+            edges.append((ids[t % len(ids)], c1[2 + t % 3]))
+        for t in range(n2):
+            edges.append((ids[-1 - t % len(ids)], c2[2 + t % 3]))
+    e = np.array(edges)
+    net = ContactNetwork.from_edges(e[:, 0], e[:, 1], n_particles=nodes, frame=frame)
+    return net, np.array(lab), big_ids, pieces, c1, c2
+
+
+def test_connected_labels_are_unchanged(rng):
+    net, lab, *_ = _piece_network(10, [], [])
+    out, rep = validate_clusters(net, lab)
+    assert _same_partition(out, lab) and rep.n_disconnected == 0 and len(rep.events) == 0
+
+
+@pytest.mark.parametrize("big, small", [(19, 1), (9, 1), (18, 2), (90, 10)])
+def test_keep_largest_at_or_above_90_percent(big, small):
+    net, lab, big_ids, (piece,), c1, c2 = _piece_network(big, [small], [(2, 1)])
+    out, rep = validate_clusters(net, lab)
+    assert (out[piece] == out[c1[0]]).all()  # reassigned to the neighbour with most bonds
+    assert len(np.unique(out)) == 3 and rep.n_reassigned == small and rep.n_new_clusters == 0
+    assert list(rep.events.action) == ["kept", "reassigned"]
+    assert _connected_clusters(net, out)
+
+
+@pytest.mark.parametrize("big, small", [(17, 3), (89, 11), (10, 10), (8, 2)])
+def test_split_below_90_percent(big, small):
+    net, lab, big_ids, (piece,), c1, c2 = _piece_network(big, [small], [(2, 1)])
+    out, rep = validate_clusters(net, lab)
+    assert len(np.unique(out)) == 4 and rep.n_new_clusters == 1 and rep.n_reassigned == 0
+    assert len(np.unique(out[piece])) == 1 and out[piece[0]] not in (out[big_ids[0]], out[c1[0]], out[c2[0]])
+
+
+def test_split_with_tiny_piece_and_exact_10_percent_boundary():
+    # pieces 11 (55 %) + 7 + 2 (exactly 10 %: a cluster) ... and 11 + 8 + 1 (5 %: reassigned)
+    net, lab, big_ids, (p7, p2), c1, c2 = _piece_network(11, [7, 2], [(1, 0), (1, 3)])
+    out, rep = validate_clusters(net, lab)
+    assert len(np.unique(out)) == 5 and rep.n_new_clusters == 2
+    net, lab, big_ids, (p8, p1), c1, c2 = _piece_network(11, [8, 1], [(1, 0), (1, 3)])
+    out, rep = validate_clusters(net, lab)
+    assert len(np.unique(out)) == 4 and rep.n_new_clusters == 1 and rep.n_reassigned == 1
+    assert out[p1[0]] == out[c2[0]]  # three bonds to cluster 2 against one to cluster 1
+    assert sorted(rep.events.action) == ["kept", "reassigned", "split"]
+
+
+def test_ties_go_to_the_nearest_centroid_by_minimum_image():
+    # piece bonded once to cluster 1 and once to cluster 2. Without periodic images cluster 1 is
+    # nearer (5 vs 17 along x); through the periodic face cluster 2 is (3).
+    L = 40.0
+    net0, lab, big_ids, (piece,), c1, c2 = _piece_network(20, [1], [(1, 1)])
+    pos = np.zeros((net0.n_particles, 3))
+    pos[big_ids, 1] = 10.0 + np.arange(len(big_ids))  # far away along y
+    pos[piece] = [17.0, 0.0, 0.0]
+    pos[c1] = [[12.0, 0.0, dz] for dz in np.linspace(-0.5, 0.5, 5)]
+    pos[c2] = [[-20.0, 0.0, dz] for dz in np.linspace(-0.5, 0.5, 5)]
+    # same topology, with a frame
+    for periodic, expected in (((True, True, True), c2), ((False, False, False), c1)):
+        frame = gelnet.Frame(pos, np.full(len(pos), 0.1), gelnet.Box.cube(L, periodic=periodic))
+        net = ContactNetwork.from_edges(net0.i, net0.j, frame=frame)
+        out, _ = validate_clusters(net, lab)
+        assert out[piece[0]] == out[expected[0]]
+    # without a frame: the smaller label
+    out, _ = validate_clusters(net0, lab)
+    assert out[piece[0]] == out[c1[0]]
+
+
+def test_random_labels_end_connected_and_idempotent(rng):
+    g = nx.random_geometric_graph(300, 0.12, dim=3, seed=int(rng.integers(2**31)))
+    e = np.array(g.edges())
+    net = ContactNetwork.from_edges(e[:, 0], e[:, 1], n_particles=300)
+    lab = rng.integers(0, 12, 300)
+    lab[net.degree == 0] = -1
+    out, rep = validate_clusters(net, lab)
+    assert _connected_clusters(net, out)
+    assert ((out < 0) == (lab < 0)).all()
+    sizes = np.bincount(out[out >= 0])
+    assert (np.diff(sizes) <= 0).all()  # relabelled by decreasing size
+    again, rep2 = validate_clusters(net, out)
+    np.testing.assert_array_equal(again, out)
+    assert rep2.n_disconnected == 0
+
+
+# ----------------------------------------------------------------------------- pipeline
+
+_CHEAP = dict(walks_per_node=10, walk_length=40, dimensions=64, epochs=5, umap_epochs=200, n_init=2)
+
+
+def test_pipeline_recovers_planted_clusters_and_is_reproducible(rng, seed):
+    sizes = [int(s) for s in rng.integers(60, 130, 3)]
+    net, truth = planted_network(rng, sizes, [(0, 1, 1), (1, 2, 3)], extra_component=6, isolated=2)
+    res = clusters(net, seed=seed, **_CHEAP)
+    lcc = truth >= 0
+    assert (res.labels[~lcc] == -1).all() and (res.labels[lcc] >= 0).all()
+    np.testing.assert_array_equal(res.nodes, np.flatnonzero(lcc))
+    assert adjusted_rand_score(truth[lcc], res.labels[lcc]) >= 0.9
+    assert list(res.bic.k) == sorted(res.bic.k) and res.k_bic in set(res.bic.k)
+    assert res.bic.set_index("k").bic[res.k_bic] == res.bic.bic.min()
+    assert _connected_clusters(net, res.labels)
+    if _same_partition(truth[lcc], res.labels[lcc]):
+        assert bridge_table(net, res).counts == {"none": net.n_bonds - 4, "SB": 1, "MB": 3}
+    df = res.to_dataframe()
+    assert list(df.columns) == ["particle", "cluster", "in_lcc"] and len(df) == net.n_particles
+    # one seed: the same labels and BIC curve bit for bit
+    again = clusters(net, seed=seed, **_CHEAP)
+    np.testing.assert_array_equal(again.labels, res.labels)
+    np.testing.assert_array_equal(again.bic.to_numpy(), res.bic.to_numpy())
+    assert again.params["seeds"] == res.params["seeds"]
+
+
+def test_tiny_component_falls_back_to_one_cluster():
+    net = ContactNetwork.from_edges(*np.triu_indices(5, 1), n_particles=7)
+    res = clusters(net, seed=0)
+    np.testing.assert_array_equal(res.labels, [0, 0, 0, 0, 0, -1, -1])
+    assert res.k == 1 and len(res.bic) == 0 and "fewer than 20" in res.notes[0]
+    empty = clusters(ContactNetwork.from_edges([], [], n_particles=3), seed=0)
+    assert (empty.labels == -1).all() and empty.k == 0
+
+
+def test_argument_validation():
+    net = ContactNetwork.from_edges([0], [1])
+    with pytest.raises(ValueError, match="'preset' parameter of clusters must be one of 'paper', 'fast'"):
+        clusters(net, preset="slow")
+    with pytest.raises(ValueError, match="'k_search' parameter of clusters"):
+        clusters(net, k_search="random")
+    with pytest.raises(ValueError, match="'walks_per_node' parameter of clusters must be an int >= 1"):
+        clusters(net, walks_per_node=0)
+    with pytest.raises(ValueError, match="'labels' parameter of validate_clusters must have shape"):
+        validate_clusters(net, [0, 0, 0])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("preset", ["paper", "fast"])
+def test_presets_recover_planted_clusters(rng, seed, preset):
+    sizes = [int(s) for s in rng.integers(50, 200, 4)]
+    net, truth = planted_network(rng, sizes, [(0, 1, 1), (1, 2, 4), (2, 3, 1), (3, 0, 2)])
+    res = clusters(net, seed=seed, preset=preset)
+    assert adjusted_rand_score(truth, res.labels) >= 0.9
+    ex = clusters(net, seed=seed, preset=preset, k_search="exhaustive", k_max=30)
+    assert ex.k_bic == res.k_bic
+
+
+@pytest.mark.slow
+def test_reproducible_across_processes(tmp_path, seed):
+    """Bit for bit across interpreter runs with different hash seeds (gensim with workers=1)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import numpy as np, networkx as nx, gelnet\n"
+        "i, j = np.array(nx.barbell_graph(40, 3).edges()).T\n"
+        "net = gelnet.topology.ContactNetwork.from_edges(i, j)\n"
+        f"r = gelnet.topology.clusters(net, seed={seed}, preset='fast')\n"
+        "print(r.labels.tolist(), r.bic.bic.tolist())\n"
+    )
+    outs = []
+    for h in ("1", "2"):
+        env = dict(__import__("os").environ, PYTHONHASHSEED=h)
+        outs.append(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True).stdout)
+    assert outs[0] == outs[1]

@@ -40,219 +40,214 @@ import gelnet
 
 __all__ = ["gel_frame", "gel_network"]
 
-_KERNEL = None
+import numba as nb  # noqa: E402
 
 
-def _kernel():
-    global _KERNEL
-    if _KERNEL is not None:
-        return _KERNEL
-    import numba as nb
+@nb.njit(cache=True, nogil=True)
+def _rand(state):
+    # splitmix64 -> uniform in [0, 1)
+    state[0] += np.uint64(0x9E3779B97F4A7C15)
+    z = state[0]
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    z = z ^ (z >> np.uint64(31))
+    return (z >> np.uint64(11)) * (1.0 / 9007199254740992.0)
 
-    @nb.njit(cache=True, nogil=True)
-    def _rand(state):
-        # splitmix64 -> uniform in [0, 1)
-        state[0] += np.uint64(0x9E3779B97F4A7C15)
-        z = state[0]
-        z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
-        z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
-        z = z ^ (z >> np.uint64(31))
-        return (z >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+@nb.njit(cache=True, nogil=True)
+def _mi(d, L):
+    for k in range(3):
+        d[k] -= L * np.rint(d[k] / L)
 
-    @nb.njit(cache=True, nogil=True)
-    def _mi(d, L):
-        for k in range(3):
-            d[k] -= L * np.rint(d[k] / L)
+@nb.njit(cache=True, nogil=True)
+def _cell(x, L, nc):
+    c = np.empty(3, np.int64)
+    for k in range(3):
+        u = x[k] / L
+        u -= np.floor(u)
+        ck = np.int64(u * nc)
+        c[k] = min(max(ck, 0), nc - 1)
+    return c
 
-    @nb.njit(cache=True, nogil=True)
-    def _cell(x, L, nc):
-        c = np.empty(3, np.int64)
-        for k in range(3):
-            u = x[k] / L
-            u -= np.floor(u)
-            ck = np.int64(u * nc)
-            c[k] = min(max(ck, 0), nc - 1)
-        return c
-
-    @nb.njit(cache=True, nogil=True)
-    def _free(x, a, pos, rad, head, nxt, L, nc):
-        c = _cell(x, L, nc)
-        d = np.empty(3)
-        for dx in range(-1, 2):
-            for dy in range(-1, 2):
-                for dz in range(-1, 2):
-                    cx = (c[0] + dx) % nc
-                    cy = (c[1] + dy) % nc
-                    cz = (c[2] + dz) % nc
-                    q = head[(cx * nc + cy) * nc + cz]
-                    while q >= 0:
-                        for k in range(3):
-                            d[k] = pos[q, k] - x[k]
-                        _mi(d, L)
-                        r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
-                        s = rad[q] + a - 1e-9
-                        if r2 < s * s:
-                            return False
-                        q = nxt[q]
-        return True
-
-    @nb.njit(cache=True, nogil=True)
-    def _insert(p, pos, head, nxt, L, nc):
-        c = _cell(pos[p], L, nc)
-        cid = (c[0] * nc + c[1]) * nc + c[2]
-        nxt[p] = head[cid]
-        head[cid] = p
-
-    @nb.njit(cache=True, nogil=True)
-    def _apex(p1, p2, p3, d1, d2, d3, side, out):
-        # the point at distances d1, d2, d3 from p1, p2, p3 (p2, p3 already unwrapped near p1)
-        ex = p2 - p1
-        dd = np.sqrt(np.sum(ex * ex))
-        ex = ex / dd
-        v3 = p3 - p1
-        ii = np.sum(ex * v3)
-        ey = v3 - ii * ex
-        ny = np.sqrt(np.sum(ey * ey))
-        if ny < 1e-12:
-            return False
-        ey = ey / ny
-        jj = np.sum(ey * v3)
-        ez = np.array([ex[1] * ey[2] - ex[2] * ey[1], ex[2] * ey[0] - ex[0] * ey[2], ex[0] * ey[1] - ex[1] * ey[0]])
-        x = (d1 * d1 - d2 * d2 + dd * dd) / (2 * dd)
-        y = (d1 * d1 - d3 * d3 + ii * ii + jj * jj) / (2 * jj) - ii * x / jj
-        z2 = d1 * d1 - x * x - y * y
-        if z2 <= 0:
-            return False
-        z = np.sqrt(z2) * side
-        for k in range(3):
-            out[k] = p1[k] + x * ex[k] + y * ey[k] + z * ez[k]
-        return True
-
-    @nb.njit(cache=True, nogil=True)
-    def grow(rad, L, n_seeds, window, branch, p_face, seed):
-        n = len(rad)
-        state = np.array([np.uint64(seed)], dtype=np.uint64)
-        amax = rad.max()
-        nc = max(3, int(L / (2 * amax + 1e-9)))
-        head = np.full(nc * nc * nc, -1, np.int64)
-        nxt = np.full(n, -1, np.int64)
-        pos = np.zeros((n, 3))
-        faces = np.empty((3 * n + 3, 3), np.int64)
-        nf = 0
-        placed = 0
-        x = np.empty(3)
-        tries = 0
-        # seed triangles
-        while placed + 3 <= n and placed < 3 * n_seeds and tries < 1000 * n_seeds:
-            tries += 1
-            a0, a1, a2 = rad[placed], rad[placed + 1], rad[placed + 2]
-            c0 = np.array([_rand(state) * L, _rand(state) * L, _rand(state) * L])
-            u = np.array([_rand(state) - 0.5, _rand(state) - 0.5, _rand(state) - 0.5])
-            u /= np.sqrt(np.sum(u * u))
-            c1 = c0 + (a0 + a1) * u
-            w = np.array([_rand(state) - 0.5, _rand(state) - 0.5, _rand(state) - 0.5])
-            w -= np.sum(w * u) * u
-            w /= np.sqrt(np.sum(w * w))
-            # third sphere touching both: in the plane (u, w)
-            d01 = a0 + a1
-            d02 = a0 + a2
-            d12 = a1 + a2
-            xx = (d02 * d02 - d12 * d12 + d01 * d01) / (2 * d01)
-            yy = np.sqrt(max(d02 * d02 - xx * xx, 0.0))
-            c2 = c0 + xx * u + yy * w
-            if not (_free(c0, a0, pos, rad, head, nxt, L, nc) and _free(c1, a1, pos, rad, head, nxt, L, nc)
-                    and _free(c2, a2, pos, rad, head, nxt, L, nc)):
-                continue
-            for q, c in ((placed, c0), (placed + 1, c1), (placed + 2, c2)):
-                for k in range(3):
-                    pos[q, k] = c[k] - L * np.floor(c[k] / L)
-                _insert(q, pos, head, nxt, L, nc)
-            faces[nf, 0] = placed
-            faces[nf, 1] = placed + 1
-            faces[nf, 2] = placed + 2
-            nf += 1
-            placed += 3
-        d = np.empty(3)
-        p2 = np.empty(3)
-        p3 = np.empty(3)
-        while placed < n and nf > 0:
-            if _rand(state) < branch:
-                f = int(_rand(state) * nf)
-            else:
-                f = nf - 1 - int(_rand(state) * min(window, nf))
-            i0, i1, i2 = faces[f, 0], faces[f, 1], faces[f, 2]
-            a = rad[placed]
-            p1 = pos[i0]
-            for k in range(3):
-                d[k] = pos[i1, k] - p1[k]
-            _mi(d, L)
-            p2[:] = p1 + d
-            for k in range(3):
-                d[k] = pos[i2, k] - p1[k]
-            _mi(d, L)
-            p3[:] = p1 + d
-            side = 1.0 if _rand(state) < 0.5 else -1.0
-            ok = False
-            if _rand(state) < p_face:
-                # touch all three: a new tetrahedron
-                for attempt in range(2):
-                    if _apex(p1, p2, p3, rad[i0] + a, rad[i1] + a, rad[i2] + a, side, x):
-                        if _free(x, a, pos, rad, head, nxt, L, nc):
-                            ok = True
-                            break
-                    side = -side
-                if not ok:
-                    faces[f] = faces[nf - 1]
-                    nf -= 1
-                    continue
-                for k in range(3):
-                    pos[placed, k] = x[k] - L * np.floor(x[k] / L)
-                _insert(placed, pos, head, nxt, L, nc)
-                for (u0, u1) in ((i0, i1), (i1, i2), (i0, i2)):
-                    faces[nf, 0] = u0
-                    faces[nf, 1] = u1
-                    faces[nf, 2] = placed
-                    nf += 1
-            else:
-                # touch only the face's first edge (i0, i1), at a random angle around it
-                for attempt in range(4):
-                    e = int(_rand(state) * 3)
-                    j0 = i0 if e < 2 else i1
-                    j1 = i1 if e == 0 else i2
-                    q0 = p1 if j0 == i0 else p2
-                    q1 = p2 if j1 == i1 else p3
-                    ax = q1 - q0
-                    dd = np.sqrt(np.sum(ax * ax))
-                    ax = ax / dd
-                    r0 = rad[j0] + a
-                    r1 = rad[j1] + a
-                    t = (r0 * r0 - r1 * r1 + dd * dd) / (2 * dd)
-                    h2 = r0 * r0 - t * t
-                    if h2 <= 0:
-                        continue
-                    w = np.array([_rand(state) - 0.5, _rand(state) - 0.5, _rand(state) - 0.5])
-                    w -= np.sum(w * ax) * ax
-                    nw = np.sqrt(np.sum(w * w))
-                    if nw < 1e-9:
-                        continue
+@nb.njit(cache=True, nogil=True)
+def _free(x, a, pos, rad, head, nxt, L, nc):
+    c = _cell(x, L, nc)
+    d = np.empty(3)
+    for dx in range(-1, 2):
+        for dy in range(-1, 2):
+            for dz in range(-1, 2):
+                cx = (c[0] + dx) % nc
+                cy = (c[1] + dy) % nc
+                cz = (c[2] + dz) % nc
+                q = head[(cx * nc + cy) * nc + cz]
+                while q >= 0:
                     for k in range(3):
-                        x[k] = q0[k] + t * ax[k] + np.sqrt(h2) * w[k] / nw
+                        d[k] = pos[q, k] - x[k]
+                    _mi(d, L)
+                    r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
+                    s = rad[q] + a - 1e-9
+                    if r2 < s * s:
+                        return False
+                    q = nxt[q]
+    return True
+
+@nb.njit(cache=True, nogil=True)
+def _insert(p, pos, head, nxt, L, nc):
+    c = _cell(pos[p], L, nc)
+    cid = (c[0] * nc + c[1]) * nc + c[2]
+    nxt[p] = head[cid]
+    head[cid] = p
+
+@nb.njit(cache=True, nogil=True)
+def _apex(p1, p2, p3, d1, d2, d3, side, out):
+    # the point at distances d1, d2, d3 from p1, p2, p3 (p2, p3 already unwrapped near p1)
+    ex = p2 - p1
+    dd = np.sqrt(np.sum(ex * ex))
+    ex = ex / dd
+    v3 = p3 - p1
+    ii = np.sum(ex * v3)
+    ey = v3 - ii * ex
+    ny = np.sqrt(np.sum(ey * ey))
+    if ny < 1e-12:
+        return False
+    ey = ey / ny
+    jj = np.sum(ey * v3)
+    ez = np.array([ex[1] * ey[2] - ex[2] * ey[1], ex[2] * ey[0] - ex[0] * ey[2], ex[0] * ey[1] - ex[1] * ey[0]])
+    x = (d1 * d1 - d2 * d2 + dd * dd) / (2 * dd)
+    y = (d1 * d1 - d3 * d3 + ii * ii + jj * jj) / (2 * jj) - ii * x / jj
+    z2 = d1 * d1 - x * x - y * y
+    if z2 <= 0:
+        return False
+    z = np.sqrt(z2) * side
+    for k in range(3):
+        out[k] = p1[k] + x * ex[k] + y * ey[k] + z * ez[k]
+    return True
+
+@nb.njit(cache=True, nogil=True)
+def grow(rad, L, n_seeds, window, branch, p_face, seed):
+    n = len(rad)
+    state = np.array([np.uint64(seed)], dtype=np.uint64)
+    amax = rad.max()
+    nc = max(3, int(L / (2 * amax + 1e-9)))
+    head = np.full(nc * nc * nc, -1, np.int64)
+    nxt = np.full(n, -1, np.int64)
+    pos = np.zeros((n, 3))
+    faces = np.empty((3 * n + 3, 3), np.int64)
+    nf = 0
+    placed = 0
+    x = np.empty(3)
+    tries = 0
+    # seed triangles
+    while placed + 3 <= n and placed < 3 * n_seeds and tries < 1000 * n_seeds:
+        tries += 1
+        a0, a1, a2 = rad[placed], rad[placed + 1], rad[placed + 2]
+        c0 = np.array([_rand(state) * L, _rand(state) * L, _rand(state) * L])
+        u = np.array([_rand(state) - 0.5, _rand(state) - 0.5, _rand(state) - 0.5])
+        u /= np.sqrt(np.sum(u * u))
+        c1 = c0 + (a0 + a1) * u
+        w = np.array([_rand(state) - 0.5, _rand(state) - 0.5, _rand(state) - 0.5])
+        w -= np.sum(w * u) * u
+        w /= np.sqrt(np.sum(w * w))
+        # third sphere touching both: in the plane (u, w)
+        d01 = a0 + a1
+        d02 = a0 + a2
+        d12 = a1 + a2
+        xx = (d02 * d02 - d12 * d12 + d01 * d01) / (2 * d01)
+        yy = np.sqrt(max(d02 * d02 - xx * xx, 0.0))
+        c2 = c0 + xx * u + yy * w
+        if not (_free(c0, a0, pos, rad, head, nxt, L, nc) and _free(c1, a1, pos, rad, head, nxt, L, nc)
+                and _free(c2, a2, pos, rad, head, nxt, L, nc)):
+            continue
+        for q, c in ((placed, c0), (placed + 1, c1), (placed + 2, c2)):
+            for k in range(3):
+                pos[q, k] = c[k] - L * np.floor(c[k] / L)
+            _insert(q, pos, head, nxt, L, nc)
+        faces[nf, 0] = placed
+        faces[nf, 1] = placed + 1
+        faces[nf, 2] = placed + 2
+        nf += 1
+        placed += 3
+    d = np.empty(3)
+    p2 = np.empty(3)
+    p3 = np.empty(3)
+    while placed < n and nf > 0:
+        if _rand(state) < branch:
+            f = int(_rand(state) * nf)
+        else:
+            f = nf - 1 - int(_rand(state) * min(window, nf))
+        i0, i1, i2 = faces[f, 0], faces[f, 1], faces[f, 2]
+        a = rad[placed]
+        p1 = pos[i0]
+        for k in range(3):
+            d[k] = pos[i1, k] - p1[k]
+        _mi(d, L)
+        p2[:] = p1 + d
+        for k in range(3):
+            d[k] = pos[i2, k] - p1[k]
+        _mi(d, L)
+        p3[:] = p1 + d
+        side = 1.0 if _rand(state) < 0.5 else -1.0
+        ok = False
+        if _rand(state) < p_face:
+            # touch all three: a new tetrahedron
+            for attempt in range(2):
+                if _apex(p1, p2, p3, rad[i0] + a, rad[i1] + a, rad[i2] + a, side, x):
                     if _free(x, a, pos, rad, head, nxt, L, nc):
                         ok = True
                         break
-                if not ok:
-                    continue
-                for k in range(3):
-                    pos[placed, k] = x[k] - L * np.floor(x[k] / L)
-                _insert(placed, pos, head, nxt, L, nc)
-                faces[nf, 0] = j0
-                faces[nf, 1] = j1
+                side = -side
+            if not ok:
+                faces[f] = faces[nf - 1]
+                nf -= 1
+                continue
+            for k in range(3):
+                pos[placed, k] = x[k] - L * np.floor(x[k] / L)
+            _insert(placed, pos, head, nxt, L, nc)
+            for (u0, u1) in ((i0, i1), (i1, i2), (i0, i2)):
+                faces[nf, 0] = u0
+                faces[nf, 1] = u1
                 faces[nf, 2] = placed
                 nf += 1
-            placed += 1
-        return pos[:placed]
+        else:
+            # touch only the face's first edge (i0, i1), at a random angle around it
+            for attempt in range(4):
+                e = int(_rand(state) * 3)
+                j0 = i0 if e < 2 else i1
+                j1 = i1 if e == 0 else i2
+                q0 = p1 if j0 == i0 else p2
+                q1 = p2 if j1 == i1 else p3
+                ax = q1 - q0
+                dd = np.sqrt(np.sum(ax * ax))
+                ax = ax / dd
+                r0 = rad[j0] + a
+                r1 = rad[j1] + a
+                t = (r0 * r0 - r1 * r1 + dd * dd) / (2 * dd)
+                h2 = r0 * r0 - t * t
+                if h2 <= 0:
+                    continue
+                w = np.array([_rand(state) - 0.5, _rand(state) - 0.5, _rand(state) - 0.5])
+                w -= np.sum(w * ax) * ax
+                nw = np.sqrt(np.sum(w * w))
+                if nw < 1e-9:
+                    continue
+                for k in range(3):
+                    x[k] = q0[k] + t * ax[k] + np.sqrt(h2) * w[k] / nw
+                if _free(x, a, pos, rad, head, nxt, L, nc):
+                    ok = True
+                    break
+            if not ok:
+                continue
+            for k in range(3):
+                pos[placed, k] = x[k] - L * np.floor(x[k] / L)
+            _insert(placed, pos, head, nxt, L, nc)
+            faces[nf, 0] = j0
+            faces[nf, 1] = j1
+            faces[nf, 2] = placed
+            nf += 1
+        placed += 1
+    return pos[:placed]
 
-    _KERNEL = grow
+
+def _kernel():
     return grow
 
 

@@ -218,13 +218,23 @@ def _open_spec(spec):
     return traj
 
 
+def _close_worker_file():
+    traj = _WORKER_STATE.get("traj")
+    if traj is not None:
+        traj.close()
+        _WORKER_STATE["traj"] = None
+
+
 def _run_chunk(indices, frames):
     """Pool task: run the worker over a chunk (frames given, or read from the worker's own open file)."""
     worker = _WORKER_STATE["worker"]
     context = _WORKER_STATE["context"]
     if frames is None:
         if _WORKER_STATE["traj"] is None:
+            import atexit
+
             _WORKER_STATE["traj"] = _open_spec(_WORKER_STATE["spec"])
+            atexit.register(_close_worker_file)  # close before interpreter teardown (gsd handles, signal hooks)
         traj = _WORKER_STATE["traj"]
         frames = [traj[int(k)] for k in indices]
     return [worker(f, context, int(k)) for f, k in zip(frames, indices)]

@@ -22,95 +22,90 @@ from __future__ import annotations
 
 from collections import deque
 
+import numba as nb  # compiles nothing on import; kernels compile on first call, cached on disk
 import numpy as np
 
-_NUMBA_KERNELS = None
 
 #: below this many edge visits (sources x directed edges) the kernel runs serially
 SERIAL_WORK = 2_000_000
 
 
+@nb.njit(cache=True, nogil=True)
+def _one_chunk(indptr, indices, bond_index, sources, c, n_chunks, acc):
+    n = len(indptr) - 1
+    dist = np.full(n, -1, dtype=np.int32)
+    sigma = np.zeros(n, dtype=np.float64)
+    delta = np.zeros(n, dtype=np.float64)
+    order = np.empty(n + 1, dtype=indices.dtype)
+    # predecessor edges of w (its shortest-path DAG in-edges) at slots indptr[w] .. indptr[w] + npred[w]:
+    # the predecessor particle and the bond
+    npred = np.zeros(n, dtype=np.int32)
+    pred_v = np.empty(len(indices), dtype=indices.dtype)
+    pred_e = np.empty(len(indices), dtype=bond_index.dtype)
+    for t in range(c, len(sources), n_chunks):
+        s = sources[t]
+        order[0] = s
+        dist[s] = 0
+        sigma[s] = 1.0
+        head = 0
+        tail = 1
+        while head < tail:
+            v = order[head]
+            head += 1
+            dv = dist[v] + 1
+            sv = sigma[v]
+            for p in range(indptr[v], indptr[v + 1]):
+                # branch-free: the outcome (new, another predecessor, neither) is unpredictable.
+                # Writes for "neither" land in w's unused predecessor slots (a neighbour writes
+                # into w's row at most once, so the slot index stays below indptr[w + 1]).
+                w = indices[p]
+                dw = dist[w]
+                new = dw < 0
+                hit = new | (dw == dv)
+                dist[w] = dv if new else dw
+                order[tail] = w
+                tail += np.int64(new)
+                sigma[w] += sv if hit else 0.0
+                q = indptr[w] + npred[w]
+                pred_v[q] = v
+                pred_e[q] = bond_index[p]
+                npred[w] += np.int32(hit)
+        for q in range(tail - 1, 0, -1):
+            w = order[q]
+            coeff = (1.0 + delta[w]) / sigma[w]
+            base = indptr[w]
+            for r in range(base, base + npred[w]):
+                v = pred_v[r]
+                x = sigma[v] * coeff
+                acc[pred_e[r]] += x
+                delta[v] += x
+        for q in range(tail):
+            w = order[q]
+            dist[w] = -1
+            sigma[w] = 0.0
+            delta[w] = 0.0
+            npred[w] = 0
+
+@nb.njit(cache=True, parallel=True, nogil=True)
+def brandes(indptr, indices, bond_index, sources, n_bonds, n_chunks):
+    acc = np.zeros((n_chunks, n_bonds), dtype=np.float64)
+    for c in nb.prange(n_chunks):
+        _one_chunk(indptr, indices, bond_index, sources, c, n_chunks, acc[c])
+    out = np.zeros(n_bonds, dtype=np.float64)
+    for c in range(n_chunks):
+        out += acc[c]
+    return out
+
+@nb.njit(cache=True, nogil=True)
+def brandes_serial(indptr, indices, bond_index, sources, n_bonds):
+    acc = np.zeros(n_bonds, dtype=np.float64)
+    _one_chunk(indptr, indices, bond_index, sources, 0, 1, acc)
+    return acc
+
+
 def _kernels():
-    """Compile (once, lazily, cached on disk) and return the numba kernels."""
-    global _NUMBA_KERNELS
-    if _NUMBA_KERNELS is not None:
-        return _NUMBA_KERNELS
-    import numba as nb
-
-    @nb.njit(cache=True, nogil=True)
-    def _one_chunk(indptr, indices, bond_index, sources, c, n_chunks, acc):
-        n = len(indptr) - 1
-        dist = np.full(n, -1, dtype=np.int32)
-        sigma = np.zeros(n, dtype=np.float64)
-        delta = np.zeros(n, dtype=np.float64)
-        order = np.empty(n + 1, dtype=indices.dtype)
-        # predecessor edges of w (its shortest-path DAG in-edges) at slots indptr[w] .. indptr[w] + npred[w]:
-        # the predecessor particle and the bond
-        npred = np.zeros(n, dtype=np.int32)
-        pred_v = np.empty(len(indices), dtype=indices.dtype)
-        pred_e = np.empty(len(indices), dtype=bond_index.dtype)
-        for t in range(c, len(sources), n_chunks):
-            s = sources[t]
-            order[0] = s
-            dist[s] = 0
-            sigma[s] = 1.0
-            head = 0
-            tail = 1
-            while head < tail:
-                v = order[head]
-                head += 1
-                dv = dist[v] + 1
-                sv = sigma[v]
-                for p in range(indptr[v], indptr[v + 1]):
-                    # branch-free: the outcome (new, another predecessor, neither) is unpredictable.
-                    # Writes for "neither" land in w's unused predecessor slots (a neighbour writes
-                    # into w's row at most once, so the slot index stays below indptr[w + 1]).
-                    w = indices[p]
-                    dw = dist[w]
-                    new = dw < 0
-                    hit = new | (dw == dv)
-                    dist[w] = dv if new else dw
-                    order[tail] = w
-                    tail += np.int64(new)
-                    sigma[w] += sv if hit else 0.0
-                    q = indptr[w] + npred[w]
-                    pred_v[q] = v
-                    pred_e[q] = bond_index[p]
-                    npred[w] += np.int32(hit)
-            for q in range(tail - 1, 0, -1):
-                w = order[q]
-                coeff = (1.0 + delta[w]) / sigma[w]
-                base = indptr[w]
-                for r in range(base, base + npred[w]):
-                    v = pred_v[r]
-                    x = sigma[v] * coeff
-                    acc[pred_e[r]] += x
-                    delta[v] += x
-            for q in range(tail):
-                w = order[q]
-                dist[w] = -1
-                sigma[w] = 0.0
-                delta[w] = 0.0
-                npred[w] = 0
-
-    @nb.njit(cache=True, parallel=True, nogil=True)
-    def brandes(indptr, indices, bond_index, sources, n_bonds, n_chunks):
-        acc = np.zeros((n_chunks, n_bonds), dtype=np.float64)
-        for c in nb.prange(n_chunks):
-            _one_chunk(indptr, indices, bond_index, sources, c, n_chunks, acc[c])
-        out = np.zeros(n_bonds, dtype=np.float64)
-        for c in range(n_chunks):
-            out += acc[c]
-        return out
-
-    @nb.njit(cache=True, nogil=True)
-    def brandes_serial(indptr, indices, bond_index, sources, n_bonds):
-        acc = np.zeros(n_bonds, dtype=np.float64)
-        _one_chunk(indptr, indices, bond_index, sources, 0, 1, acc)
-        return acc
-
-    _NUMBA_KERNELS = {"brandes": brandes, "brandes_serial": brandes_serial}
-    return _NUMBA_KERNELS
+    """The numba kernels by name (module level, so numba's disk cache is reused across processes)."""
+    return {"brandes": brandes, "brandes_serial": brandes_serial}
 
 
 def brandes_numba(indptr, indices, bond_index, sources, n_bonds: int, n_chunks: int) -> np.ndarray:

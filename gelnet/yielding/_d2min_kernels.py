@@ -23,49 +23,6 @@ def kernel():
     import numba as nb
 
     @nb.njit(cache=True, nogil=True)
-    def sym_eig_minmax(A):
-        """Smallest and largest eigenvalue of a symmetric 3x3 matrix (closed form, trigonometric)."""
-        p1 = A[0, 1] ** 2 + A[0, 2] ** 2 + A[1, 2] ** 2
-        q = (A[0, 0] + A[1, 1] + A[2, 2]) / 3.0
-        p2 = (A[0, 0] - q) ** 2 + (A[1, 1] - q) ** 2 + (A[2, 2] - q) ** 2 + 2.0 * p1
-        if p2 <= 0.0:
-            return q, q
-        pp = np.sqrt(p2 / 6.0)
-        b00 = (A[0, 0] - q) / pp
-        b11 = (A[1, 1] - q) / pp
-        b22 = (A[2, 2] - q) / pp
-        b01 = A[0, 1] / pp
-        b02 = A[0, 2] / pp
-        b12 = A[1, 2] / pp
-        det = b00 * (b11 * b22 - b12 * b12) - b01 * (b01 * b22 - b12 * b02) + b02 * (b01 * b12 - b11 * b02)
-        r = det / 2.0
-        if r <= -1.0:
-            phi = np.pi / 3.0
-        elif r >= 1.0:
-            phi = 0.0
-        else:
-            phi = np.arccos(r) / 3.0
-        hi = q + 2.0 * pp * np.cos(phi)
-        lo = q + 2.0 * pp * np.cos(phi + 2.0 * np.pi / 3.0)
-        return lo, hi
-
-    @nb.njit(cache=True, nogil=True)
-    def inv3(A, out):
-        c00 = A[1, 1] * A[2, 2] - A[1, 2] * A[2, 1]
-        c01 = A[0, 2] * A[2, 1] - A[0, 1] * A[2, 2]
-        c02 = A[0, 1] * A[1, 2] - A[0, 2] * A[1, 1]
-        det = A[0, 0] * c00 + A[1, 0] * c01 + A[2, 0] * c02
-        out[0, 0] = c00 / det
-        out[0, 1] = c01 / det
-        out[0, 2] = c02 / det
-        out[1, 0] = (A[1, 2] * A[2, 0] - A[1, 0] * A[2, 2]) / det
-        out[1, 1] = (A[0, 0] * A[2, 2] - A[0, 2] * A[2, 0]) / det
-        out[1, 2] = (A[0, 2] * A[1, 0] - A[0, 0] * A[1, 2]) / det
-        out[2, 0] = (A[1, 0] * A[2, 1] - A[1, 1] * A[2, 0]) / det
-        out[2, 1] = (A[0, 1] * A[2, 0] - A[0, 0] * A[2, 1]) / det
-        out[2, 2] = (A[0, 0] * A[1, 1] - A[0, 1] * A[1, 0]) / det
-
-    @nb.njit(cache=True, nogil=True)
     def d2min_frame(pos, bi, bj, d0, F, lat, lat_inv, periodic, n, min_neighbors, max_condition):
         m = bi.shape[0]
         X = np.zeros((n, 3, 3))
@@ -104,10 +61,47 @@ def kernel():
         for p in range(n):
             if count[p] < min_neighbors:
                 continue
-            lo, hi = sym_eig_minmax(X[p])
+            A = X[p]
+            # smallest and largest eigenvalue of the symmetric 3x3 A (closed form, trigonometric);
+            # inlined, like the inverse below: calls to other jitted closures defeat numba's disk cache
+            p1 = A[0, 1] ** 2 + A[0, 2] ** 2 + A[1, 2] ** 2
+            q3 = (A[0, 0] + A[1, 1] + A[2, 2]) / 3.0
+            p2 = (A[0, 0] - q3) ** 2 + (A[1, 1] - q3) ** 2 + (A[2, 2] - q3) ** 2 + 2.0 * p1
+            if p2 <= 0.0:
+                lo = q3
+                hi = q3
+            else:
+                pp = np.sqrt(p2 / 6.0)
+                b00 = (A[0, 0] - q3) / pp
+                b11 = (A[1, 1] - q3) / pp
+                b22 = (A[2, 2] - q3) / pp
+                b01 = A[0, 1] / pp
+                b02 = A[0, 2] / pp
+                b12 = A[1, 2] / pp
+                r = 0.5 * (b00 * (b11 * b22 - b12 * b12) - b01 * (b01 * b22 - b12 * b02) + b02 * (b01 * b12 - b11 * b02))
+                if r <= -1.0:
+                    phi = np.pi / 3.0
+                elif r >= 1.0:
+                    phi = 0.0
+                else:
+                    phi = np.arccos(r) / 3.0
+                hi = q3 + 2.0 * pp * np.cos(phi)
+                lo = q3 + 2.0 * pp * np.cos(phi + 2.0 * np.pi / 3.0)
             if not (lo > 0 and hi > 0) or hi / lo > max_condition:
                 continue
-            inv3(X[p], Xi)
+            c00 = A[1, 1] * A[2, 2] - A[1, 2] * A[2, 1]
+            c01 = A[0, 2] * A[2, 1] - A[0, 1] * A[2, 2]
+            c02 = A[0, 1] * A[1, 2] - A[0, 2] * A[1, 1]
+            det = A[0, 0] * c00 + A[1, 0] * c01 + A[2, 0] * c02
+            Xi[0, 0] = c00 / det
+            Xi[0, 1] = c01 / det
+            Xi[0, 2] = c02 / det
+            Xi[1, 0] = (A[1, 2] * A[2, 0] - A[1, 0] * A[2, 2]) / det
+            Xi[1, 1] = (A[0, 0] * A[2, 2] - A[0, 2] * A[2, 0]) / det
+            Xi[1, 2] = (A[0, 2] * A[1, 0] - A[0, 0] * A[1, 2]) / det
+            Xi[2, 0] = (A[1, 0] * A[2, 1] - A[1, 1] * A[2, 0]) / det
+            Xi[2, 1] = (A[0, 1] * A[2, 0] - A[0, 0] * A[2, 1]) / det
+            Xi[2, 2] = (A[0, 0] * A[1, 1] - A[0, 1] * A[1, 0]) / det
             for u in range(3):
                 for v in range(3):
                     J[p, u, v] = Y[p, u, 0] * Xi[0, v] + Y[p, u, 1] * Xi[1, v] + Y[p, u, 2] * Xi[2, v]

@@ -87,6 +87,15 @@ def newton_relax(model, x, box=None, *, gtol=1e-11, maxit=60, hess_eps=1e-6, hes
             return x
         H = model.numeric_hessian(x, box, hess_eps) if hessian is None else hessian(x, box)
         step = np.linalg.lstsq(H, -g, rcond=1e-12)[0]
+        for _ in range(30):  # backtrack until the gradient shrinks (stiff Morse walls overflow otherwise)
+            try:
+                with np.errstate(over="raise", invalid="raise"):
+                    ok = np.abs(model.gradient(x + step, box)).max() < np.abs(g).max()
+            except FloatingPointError:
+                ok = False
+            if ok:
+                break
+            step = 0.5 * step
         x = x + step
     raise AssertionError(f"Newton did not converge: |g| = {np.abs(model.gradient(x, box)).max():g}")
 

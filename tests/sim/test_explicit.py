@@ -14,7 +14,7 @@ def _fluid(seed, **extra):
         "system": {"L": 7.0, "phi": 0.0016, "large_fraction": 0.0, "a_small": 0.5, "solvent": True},
         "interactions": {"dpd": True, "lubrication": True},
         # beads start on a jittered lattice near the fluid's energy; equilibration adds a Langevin bath
-        "protocol": {"seed": seed % 2**31, "equilibrate": 1.0, "gelate": 1.5},
+        "protocol": {"seed": seed % 2**31, "equilibrate": 2.0, "gelate": 1.0},
         "output": {"frame_period": 50, "log_period": 100, "checkpoint_period": 100000},
     }
     for k, v in extra.items():
@@ -47,8 +47,9 @@ def test_dpd_fluid_holds_kT_and_conserves_momentum(tmp_path, seed):
     res = gs.run(sc, out=tmp_path / "dpd")
     kT, nw = _solvent_kT(res)
     assert nw == pytest.approx(3 * (7.0**3 - 4 / 3 * np.pi / 8), abs=1)
-    # ~1,000 beads over 1.5 time units: ~1 % statistical error (the 1 % test is the slow one below)
-    assert kT == pytest.approx(0.1, rel=0.04)
+    # ~1,000 beads over 1 time unit right after equilibration: ~1 % statistical error plus < 1 % of heat from the
+    # initial structure still relaxing (the 1 % test over 20 time units is the slow one below)
+    assert kT == pytest.approx(0.1, rel=0.03)
     _momentum_is_conserved(res)
 
 

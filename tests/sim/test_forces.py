@@ -39,7 +39,7 @@ def _pair(scene, ti, tj, h, *, v=(0.0, 0.0, 0.0), stage=1, seed=7, step=11, dire
     vir = np.zeros(6)
     box = np.array([20.0, 20.0, 20.0, 0.0])
     u = impl.pair_forces(pos, vel, np.array([ti, tj]), radii, np.array([0]), np.array([1]), box, tab, prm, seed,
-                         step, force, vir)
+                         step, force, vir, 0.0)
     return force, u, e, vir
 
 
@@ -175,7 +175,7 @@ def test_three_particles_sum_pair_formulas(rng):
     vir = np.zeros(6)
     box = np.array([20.0, 20.0, 20.0, 0.0])
     pi, pj = np.array([0, 0, 1]), np.array([1, 2, 2])
-    K.pair_forces(pos, vel, typ, radii, pi, pj, box, tab, prm, 5, 9, force, vir)
+    K.pair_forces(pos, vel, typ, radii, pi, pj, box, tab, prm, 5, 9, force, vir, 0.0)
     want = np.zeros((3, 3))
     for i, j in zip(pi, pj):
         d = pos[i] - pos[j]
@@ -212,8 +212,9 @@ def test_numba_pair_forces_match_reference(seed, explicit):
     assert sorted(zip(pi, pj)) == sorted(zip(ri, rj))
     f1, f2 = np.zeros((n, 3)), np.zeros((n, 3))
     v1, v2 = np.zeros(6), np.zeros(6)
-    e1 = K.pair_forces(pos, vel, typ, radii, pi, pj, box, tab, prm, seed, 3, f1, v1)
-    e2 = R.pair_forces(pos, vel, typ, radii, ri, rj, box, tab, prm, seed, 3, f2, v2)
+    rate = rng.uniform(-2, 2)
+    e1 = K.pair_forces(pos, vel, typ, radii, pi, pj, box, tab, prm, seed, 3, f1, v1, rate)
+    e2 = R.pair_forces(pos, vel, typ, radii, ri, rj, box, tab, prm, seed, 3, f2, v2, rate)
     scale = np.abs(f1).max()
     np.testing.assert_allclose(f1, f2, rtol=1e-9, atol=1e-10 * scale)
     np.testing.assert_allclose(v1, v2, rtol=1e-9, atol=1e-9 * np.abs(v1).max())
@@ -240,3 +241,30 @@ def test_noise_is_symmetric_unit_variance_and_decorrelated():
     assert np.abs(np.corrcoef(x.T) - np.eye(3)).max() < 0.04
     assert np.abs(x).max() <= math.sqrt(3)
     assert K.pair_noise(3, 17, int(i[5]), int(j[5])) == a[5]
+
+
+def test_dissipation_across_the_lees_edwards_boundary_sees_the_streaming_image():
+    """Two particles moving with the shear flow u = rate * y across the y face feel no drag."""
+    sc = _scene(lubrication=True)
+    tab, prm = pair_table(sc, stages(sc)[1])
+    L, rate, xy = 20.0, 1.3, 0.3
+    box = np.array([L, L, L, xy])
+    radii = np.array([1.0, 1.0])
+    # i just below the top face, j just above the bottom face: the image of j (j + a2) is i's neighbour
+    pos = np.array([[0.0, L / 2 - 1.01, 0.0], [0.0, -L / 2 + 1.01, 0.0]])
+    pos[1, 0] = pos[0, 0] - xy * L + 0.5  # its image sits 0.5 to the side of i
+    vel = np.zeros((2, 3))
+    vel[:, 0] = rate * pos[:, 1]  # streaming velocity of each particle
+    out = []
+    for v in (vel, vel + [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]):
+        for impl in (K, R):
+            f, w = np.zeros((2, 3)), np.zeros(6)
+            impl.pair_forces(pos, v, np.array([0, 0]), radii, np.array([0]), np.array([1]), box, tab, prm, 1, 2,
+                             f, w, rate)
+            out.append(f[0].copy())
+    # noise and conservative parts only: compare with a pair at rest in the same geometry (no shear)
+    f0 = np.zeros((2, 3))
+    K.pair_forces(pos, np.zeros((2, 3)), np.array([0, 0]), radii, np.array([0]), np.array([1]), box, tab, prm, 1, 2,
+                  f0, np.zeros(6), 0.0)
+    for f in out:
+        np.testing.assert_allclose(f, f0[0], rtol=1e-10, atol=1e-10)

@@ -156,7 +156,7 @@ def test_series_matches_two_frame_d2min_and_class_means(rng, shear_tools):
 def test_series_process_and_dask_backends_equal_serial(rng, shear_tools):
     ref, frames, _ = _series_frames(rng, shear_tools)
     a = d2min_series(frames, cutoff=2.5).table
-    np.testing.assert_allclose(a["mean"], d2min_series(frames, cutoff=2.5, method="numpy").table["mean"], rtol=1e-10)
+    np.testing.assert_allclose(a["mean"], d2min_series(frames, cutoff=2.5, method="numpy").table["mean"], rtol=1e-10, atol=1e-20)
     b = d2min_series(frames, cutoff=2.5, backend="processes", n_jobs=2).table
     np.testing.assert_allclose(a["mean"], b["mean"], rtol=1e-12, atol=1e-20)
     pytest.importorskip("dask")

@@ -2,11 +2,11 @@
 
     python benchmarks/bench_mechanics.py [--quick]
 
-Gels are made by sticky random growth (tests/mechanics/mech_reference.py: each particle added in contact
-with 1-3 others, bimodal radii 1 and 2, phi = 0.2), then FIRE-quenched under Morse(D0=1.2, kappa=60)
+Gels come from benchmarks/gelgen.py (sticky tetrahedral face aggregation, bimodal radii 1 and 2, z ~ 6;
+tests/mechanics/mech_reference.py's sticky_gel if gelgen is missing), then FIRE-quenched under Morse(D0=1.2, kappa=60)
 with free bonds (range 3/kappa) to max |F| <= 1e-8. The modulus is computed on the quenched frame
 (bonds = pairs within 3/kappa) with each solver; the G_NA error is relative to the dense
-pseudo-inverse at 2k and to the direct solver at 16k. Prints a markdown table.
+pseudo-inverse (``--dense``; 182 s at 2k on 2 cores) or else to the direct solver. Prints a markdown table.
 """
 
 from __future__ import annotations
@@ -23,19 +23,24 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "tests"))
 
 from gelnet.mechanics import Morse, minimize, shear_modulus  # noqa: E402
 from gelnet.topology import contact_network  # noqa: E402
-from mechanics.mech_reference import sticky_gel  # noqa: E402
+sys.path.insert(0, os.path.dirname(__file__))
+try:
+    from gelgen import gel_frame as _gel  # noqa: E402
+except ImportError:  # pragma: no cover
+    from mechanics.mech_reference import sticky_gel as _gel  # noqa: E402
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="2k particles only")
+    ap.add_argument("--dense", action="store_true", help="also the dense reference at 2k (minutes)")
     args = ap.parse_args(argv)
     sizes = [2000] if args.quick else [2000, 16000]
     pot = Morse()
     rows = []
     for n in sizes:
         t = time.perf_counter()
-        frame = sticky_gel(n, seed=1)
+        frame = _gel(n, seed=1)
         t_gen = time.perf_counter() - t
         t = time.perf_counter()
         q = minimize(frame, potential=pot, fmax=1e-8, max_steps=500_000, eigenvalues=6)
@@ -47,7 +52,7 @@ def main(argv=None):
             f"{net.n_bonds} bonds, mean z={2 * net.n_bonds / n:.2f}",
             flush=True,
         )
-        solvers = ["dense", "direct", "minres", "cg"] if n <= 2000 else ["direct", "minres", "cg"]
+        solvers = (["dense"] if args.dense and n <= 2000 else []) + ["direct", "minres", "cg"]
         ref = None
         for s in solvers:
             t = time.perf_counter()

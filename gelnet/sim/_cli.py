@@ -78,5 +78,5 @@ def _summary(result):
     keep = np.isin(np.asarray(f.particles.types)[f.particles.typeid], ["S", "L"])
     frame = Frame(f.particles.position[keep].astype(np.float64), f.particles.diameter[keep] / 2.0,
                   Box(*f.configuration.box[:4]))
-    kappa = float(t_log_kappa) if (t_log_kappa := f.log.get("gelnet/kappa", [scene.interactions.kappa])[0]) else 60.0
+    kappa = float(np.ravel(f.log.get("gelnet/kappa", [scene.interactions.kappa]))[0])
     return gel_summary(frame, delta=3.0 / kappa)

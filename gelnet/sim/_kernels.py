@@ -190,7 +190,7 @@ def pair_forces(pos, vel, typ, radii, pi, pj, box, tab, prm, seed, step, force, 
         ex = dx / r
         ey = dy / r
         ez = dz / r
-        evij = ex * (vel[i, 0] - vel[j, 0] + ny * rate * Ly) + ey * (vel[i, 1] - vel[j, 1]) + ez * (vel[i, 2] - vel[j, 2])
+        evij = ex * (vel[i, 0] - vel[j, 0] - ny * rate * Ly) + ey * (vel[i, 1] - vel[j, 1]) + ez * (vel[i, 2] - vel[j, 2])
         theta = 0.0
         if tab[T_GAMMA, ti, tj] != 0.0 or tab[T_LUB, ti, tj] != 0.0:
             theta = pair_noise(seed, step, i, j)

@@ -104,7 +104,7 @@ def pair_forces(pos, vel, typ, radii, pi, pj, box, tab, prm, seed, step, force, 
     pi, pj, d, r, h, ti, tj, ny = pi[keep], pj[keep], d[keep], r[keep], h[keep], ti[keep], tj[keep], ny[keep]
     e = d / r[:, None]
     dv = vel[pi] - vel[pj]
-    dv[:, 0] += ny * rate * Ly  # Lees-Edwards: the image of j across a y face streams at + ny rate Ly
+    dv[:, 0] -= ny * rate * Ly  # Lees-Edwards: the image of j (x_j + ny a2) streams at v_j + ny rate Ly
     evij = np.sum(e * dv, axis=1)
     noisy = (tab[T_GAMMA, ti, tj] != 0) | (tab[T_LUB, ti, tj] != 0)
     theta = np.where(noisy, pair_noise(seed, step, pi, pj), 0.0)

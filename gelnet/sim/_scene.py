@@ -326,7 +326,7 @@ class Scene:
 
     Examples
     --------
-    >>> scene = Scene.from_dict({"name": "tiny", "system": {"L": 12.0}, "protocol": {"gelate": 1.0}})
+    >>> scene = Scene.from_dict({"name": "tiny", "system": {"L": 14.0}, "protocol": {"gelate": 1.0}})
     >>> scene.system.n_small, scene.system.n_large
     (66, 8)
     >>> len(scene.run_id)

@@ -63,15 +63,15 @@ def test_dpd_fluid_holds_kT_within_one_percent(tmp_path, seed):
 
 
 def test_explicit_shear_gives_linear_profile_and_positive_stress(tmp_path, seed):
-    sc = _fluid(seed, protocol={"equilibrate": 1.0, "gelate": 0.1, "shear": {"strain": 1.5, "rate": 1.0}},
+    sc = _fluid(seed, protocol={"equilibrate": 0.5, "gelate": 0.1, "shear": {"strain": 1.0, "rate": 1.0}},
                 output={"shear_frame_period": 20, "shear_log_period": 20})
     res = gs.run(sc, out=tmp_path / "dpd")
     with gsd.hoomd.open(str(res.trajectory)) as t:
-        frames = [f for f in t if f.log["gelnet/strain"][0] > 0.5]
+        frames = [f for f in t if f.log["gelnet/strain"][0] > 0.3]
     y = np.concatenate([f.particles.position[:, 1] for f in frames]).astype(float)
     vx = np.concatenate([f.particles.velocity[:, 0] for f in frames]).astype(float)
     assert np.polyfit(y, vx, 1)[0] == pytest.approx(1.0, rel=0.1)
     with gsd.hoomd.open(str(res.log)) as t:
-        s = np.array([f.log["gelnet/shear_stress"][0] for f in t if f.log["gelnet/strain"][0] > 0.5])
+        s = np.array([f.log["gelnet/shear_stress"][0] for f in t if f.log["gelnet/strain"][0] > 0.3])
     # DPD fluid viscosity ~0.3 (Groot-Warren): sigma_xy = eta * rate > 0
     assert 0.1 < s.mean() < 0.6

@@ -244,27 +244,28 @@ def test_noise_is_symmetric_unit_variance_and_decorrelated():
 
 
 def test_dissipation_across_the_lees_edwards_boundary_sees_the_streaming_image():
-    """Two particles moving with the shear flow u = rate * y across the y face feel no drag."""
+    """Across the y face the image of j streams with v_j + rate Ly: two particles moving with the flow
+    u = rate y feel the drag of the affine relative velocity rate * dy, as in the bulk."""
     sc = _scene(lubrication=True)
     tab, prm = pair_table(sc, stages(sc)[1])
     L, rate, xy = 20.0, 1.3, 0.3
     box = np.array([L, L, L, xy])
     radii = np.array([1.0, 1.0])
-    # i just below the top face, j just above the bottom face: the image of j (j + a2) is i's neighbour
+    # i just below the top face, j just above the bottom face: the image of j (x_j + a2) is i's neighbour
     pos = np.array([[0.0, L / 2 - 1.01, 0.0], [0.0, -L / 2 + 1.01, 0.0]])
-    pos[1, 0] = pos[0, 0] - xy * L + 0.5  # its image sits 0.5 to the side of i
+    pos[1, 0] = pos[0, 0] - xy * L + 0.5
+    d = np.array([-0.5, -2.02, 0.0])  # x_i - (x_j + a2)
+    e = d / np.linalg.norm(d)
+    h = np.linalg.norm(d) - 2.0
+    mu = 3 * math.pi / 8 * 0.3 * 4 / h
     vel = np.zeros((2, 3))
     vel[:, 0] = rate * pos[:, 1]  # streaming velocity of each particle
-    out = []
-    for v in (vel, vel + [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]):
-        for impl in (K, R):
-            f, w = np.zeros((2, 3)), np.zeros(6)
-            impl.pair_forces(pos, v, np.array([0, 0]), radii, np.array([0]), np.array([1]), box, tab, prm, 1, 2,
-                             f, w, rate)
-            out.append(f[0].copy())
-    # noise and conservative parts only: compare with a pair at rest in the same geometry (no shear)
     f0 = np.zeros((2, 3))
     K.pair_forces(pos, np.zeros((2, 3)), np.array([0, 0]), radii, np.array([0]), np.array([1]), box, tab, prm, 1, 2,
                   f0, np.zeros(6), 0.0)
-    for f in out:
-        np.testing.assert_allclose(f, f0[0], rtol=1e-10, atol=1e-10)
+    want = f0[0] - mu * (e @ np.array([rate * d[1], 0.0, 0.0])) * e
+    for impl in (K, R):
+        f = np.zeros((2, 3))
+        impl.pair_forces(pos, vel, np.array([0, 0]), radii, np.array([0]), np.array([1]), box, tab, prm, 1, 2,
+                         f, np.zeros(6), rate)
+        np.testing.assert_allclose(f[0], want, rtol=1e-10, atol=1e-10)

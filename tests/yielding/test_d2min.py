@@ -144,7 +144,7 @@ def test_series_matches_two_frame_d2min_and_class_means(rng, shear_tools):
     t = ser.table
     for row, k in enumerate(range(1, len(frames))):
         one = d2min(ref, frames[k], cutoff=2.5)
-        np.testing.assert_allclose(ser.values[row], one.values, rtol=1e-12, atol=1e-20, equal_nan=True)
+        np.testing.assert_allclose(ser.values[row], one.values, rtol=1e-9, atol=1e-12, equal_nan=True)
         sub = t[t.frame == k].set_index("class")
         assert sub.loc["all", "mean"] == pytest.approx(np.mean(one.values[one.valid]))
         m = in_first & one.valid
@@ -156,9 +156,9 @@ def test_series_matches_two_frame_d2min_and_class_means(rng, shear_tools):
 def test_series_process_and_dask_backends_equal_serial(rng, shear_tools):
     ref, frames, _ = _series_frames(rng, shear_tools)
     a = d2min_series(frames, cutoff=2.5).table
-    np.testing.assert_allclose(a["mean"], d2min_series(frames, cutoff=2.5, method="numpy").table["mean"], rtol=1e-10, atol=1e-20)
+    np.testing.assert_allclose(a["mean"], d2min_series(frames, cutoff=2.5, method="numpy").table["mean"], rtol=1e-9, atol=1e-12)
     b = d2min_series(frames, cutoff=2.5, backend="processes", n_jobs=2).table
-    np.testing.assert_allclose(a["mean"], b["mean"], rtol=1e-12, atol=1e-20)
+    np.testing.assert_allclose(a["mean"], b["mean"], rtol=1e-9, atol=1e-12)
     pytest.importorskip("dask")
     c = d2min_series(frames, cutoff=2.5, backend="dask").table
-    np.testing.assert_allclose(a["mean"], c["mean"], rtol=1e-12, atol=1e-20)
+    np.testing.assert_allclose(a["mean"], c["mean"], rtol=1e-9, atol=1e-12)

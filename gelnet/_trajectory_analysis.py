@@ -81,7 +81,7 @@ class FrameSource:
         elif _is_gelnet_trajectory(trajectory):
             self._traj = trajectory
             self.kind = "trajectory"
-            options = getattr(getattr(trajectory, "_reader", None), "_options", None)
+            options = getattr(trajectory, "options", None)
             if trajectory.path is not None and options is not None:
                 self.spec = (trajectory.path, trajectory.format, dict(options), np.asarray(trajectory.indices))
         elif isinstance(trajectory, Sequence) and not isinstance(trajectory, (str, bytes)):

@@ -33,10 +33,14 @@ class Trajectory:
         The reader's format name.
     indices : (n,) int64
         Indices of the frames of this view in the underlying file.
+    options : dict
+        The reader options the file was opened with, so that another process can
+        reopen it identically (``gelnet.io.open(traj.path, traj.format, **traj.options)``).
     """
 
-    def __init__(self, reader: Any, *, path=None, format: str = "?", indices=None):
+    def __init__(self, reader: Any, *, path=None, format: str = "?", indices=None, options=None):
         self._reader = reader
+        self.options = dict(options or {})
         self.path = None if path is None else os.fspath(path) if isinstance(path, (str, os.PathLike)) else None
         self.format = format
         n = len(reader)
@@ -65,7 +69,7 @@ class Trajectory:
             self._check_open()
             return self._reader.read_frame(self._resolve(index))
         if isinstance(index, slice):
-            return Trajectory(self._reader, path=self.path, format=self.format, indices=self.indices[index])
+            return Trajectory(self._reader, path=self.path, format=self.format, options=self.options, indices=self.indices[index])
         arr = np.asarray(index)
         if arr.ndim == 1 and (arr.dtype.kind in "iu" or arr.size == 0):
             n = len(self.indices)
@@ -74,13 +78,13 @@ class Trajectory:
                 raise FrameIndexError(
                     f"Frame index {int(bad[0])} is out of range for a trajectory of {n} frames (valid: {-n} .. {n - 1})."
                 )
-            return Trajectory(self._reader, path=self.path, format=self.format, indices=self.indices[arr.astype(np.int64)])
+            return Trajectory(self._reader, path=self.path, format=self.format, options=self.options, indices=self.indices[arr.astype(np.int64)])
         if arr.ndim == 1 and arr.dtype == bool:
             if arr.shape != self.indices.shape:
                 raise InvalidInputError(
                     f"A boolean frame mask must have shape ({len(self)},). Got shape {arr.shape} instead."
                 )
-            return Trajectory(self._reader, path=self.path, format=self.format, indices=self.indices[arr])
+            return Trajectory(self._reader, path=self.path, format=self.format, options=self.options, indices=self.indices[arr])
         raise InvalidInputError(
             f"Trajectory indices must be an int, a slice, or a 1-D array of ints or bools. Got {index!r} instead."
         )
@@ -189,7 +193,9 @@ def open(path, format: str | None = None, **options) -> Trajectory:  # noqa: A00
     fmt, source = _resolve_source(path, format)
     spec = get_reader(fmt)
     reader = spec.opener(source, **options)
-    return Trajectory(reader, path=source if isinstance(source, (str, os.PathLike)) else None, format=spec.name)
+    return Trajectory(
+        reader, path=source if isinstance(source, (str, os.PathLike)) else None, format=spec.name, options=options
+    )
 
 
 def read_frame(path, index: int = -1, format: str | None = None, **options) -> Frame:

@@ -26,8 +26,10 @@ _K_SEARCHES = ("golden", "coarse-to-fine", "exhaustive")
 
 #: Settings of the two presets; explicit arguments override them.
 PRESETS = {
-    "paper": dict(walks_per_node=20, walk_length=80, dimensions=128, window=10, epochs=5, umap_epochs=None, n_init=5),
-    "fast": dict(walks_per_node=10, walk_length=40, dimensions=64, window=10, epochs=1, umap_epochs=200, n_init=2),
+    "paper": dict(walks_per_node=20, walk_length=80, dimensions=128, window=10, epochs=5, umap_epochs=None, n_init=5,
+                  k_rtol=0.0),
+    "fast": dict(walks_per_node=10, walk_length=40, dimensions=64, window=10, epochs=1, umap_epochs=200, n_init=2,
+                 k_rtol=0.1),
 }
 
 #: Below this many particles in the largest connected component the pipeline does
@@ -175,7 +177,16 @@ def _polish(F, cache, lo, hi, radius=2):
             return kb
 
 
-def search_k(f: Callable[[int], float], k_min: int, k_max: int, method: str = "golden", *, ratio: float = 1.5, patience: int = 3):
+def search_k(
+    f: Callable[[int], float],
+    k_min: int,
+    k_max: int,
+    method: str = "golden",
+    *,
+    ratio: float = 1.5,
+    patience: int = 3,
+    rtol: float = 0.0,
+):
     """Minimise ``f`` over the integers ``k_min..k_max``; return (best k, {k: f(k)} of every k evaluated).
 
     ``"exhaustive"`` evaluates every k. The other two start with an ascending
@@ -189,7 +200,10 @@ def search_k(f: Callable[[int], float], k_min: int, k_max: int, method: str = "g
 
     and both finish with a local descent that evaluates every k within 2 of the best
     until the best stops moving. The minimum over everything evaluated is returned
-    (ties: smallest k).
+    (ties: smallest k). With ``rtol > 0`` the refinement stops once the bracket is
+    narrower than ``rtol * k`` and there is no final descent: k is then known to about
+    ``rtol`` relative precision (useful at large k, where each fit costs seconds and the
+    BIC curve is flat and noisy near its minimum).
     """
     cache: dict[int, float] = {}
 
@@ -207,7 +221,7 @@ def search_k(f: Callable[[int], float], k_min: int, k_max: int, method: str = "g
     a, b = _bracket(grid, _best(cache))
     if method == "golden":
         invphi = (np.sqrt(5.0) - 1.0) / 2.0
-        while b - a > 3:
+        while b - a > max(3.0, rtol * a):
             c = a + int(round((b - a) * (1.0 - invphi)))
             d = a + int(round((b - a) * invphi))
             if d <= c:
@@ -216,18 +230,18 @@ def search_k(f: Callable[[int], float], k_min: int, k_max: int, method: str = "g
                 b = d
             else:
                 a = c
-        for k in range(a, b + 1):
-            F(k)
     else:
-        while b - a > 8:
+        while b - a > max(8.0, rtol * a):
             pts = np.unique(np.round(np.geomspace(a, b, 8)).astype(int))
             for k in pts:
                 F(k)
             inside = sorted(k for k in cache if a <= k <= b)
             kb = min(inside, key=lambda k: (cache[k], k))
             a, b = _bracket(inside, kb)
-        for k in range(a, b + 1):
-            F(k)
+    if rtol > 0 and b - a > 8:
+        return _best(cache), cache
+    for k in range(a, b + 1):
+        F(k)
     return _polish(F, cache, k_min, k_max), cache
 
 
@@ -265,6 +279,7 @@ def gaussian_mixture_bic(
     k_max: int | None = None,
     n_init: int = 5,
     max_iter: int = 100,
+    k_rtol: float = 0.0,
 ):
     r"""Gaussian mixture (full covariance) with the number of components chosen by minimum BIC.
 
@@ -290,6 +305,8 @@ def gaussian_mixture_bic(
         Range of k (default k_max = min(N // 3, 1000), the authors' range).
     n_init : int
         Initialisations of the final refit.
+    k_rtol : float, default 0
+        Relative precision of the k search (``rtol`` of :func:`search_k`; 0: exact).
     max_iter : int
         EM iterations per fit (scikit-learn's default 100); fits that stop unconverged
         are kept and flagged.
@@ -318,6 +335,7 @@ def gaussian_mixture_bic(
     k_max = check_int(k_max, "k_max", func, low=k_min, high=max(n, 1))
     n_init = check_int(n_init, "n_init", func, low=1)
     max_iter = check_int(max_iter, "max_iter", func, low=1)
+    k_rtol = check_float(k_rtol, "k_rtol", func, low=0.0)
     base = int(check_rng(seed, func).integers(0, 2**31 - 1))
     GaussianMixture, ConvergenceWarning = _mixture()
     converged = {}
@@ -339,7 +357,7 @@ def gaussian_mixture_bic(
 
     # 10x10 covariances: BLAS threads only add overhead (9x slower measured on a loaded 2-core machine)
     with _one_blas_thread():
-        kbest, cache = search_k(bic, k_min, k_max, k_search)
+        kbest, cache = search_k(bic, k_min, k_max, k_search, rtol=k_rtol)
         gm = fit(kbest, n_init)
     ks = sorted(cache)
     table = pd.DataFrame({"k": ks, "bic": [cache[k] for k in ks], "converged": [converged[k] for k in ks]})
@@ -566,6 +584,7 @@ def clusters(
     umap_epochs: int | None = None,
     k_search: str = "golden",
     k_max: int | None = None,
+    k_rtol: float | None = None,
     n_init: int | None = None,
     workers: int = 1,
     validate: bool = True,
@@ -607,6 +626,9 @@ def clusters(
         How k is searched (:func:`search_k`); "exhaustive" is the authors' sweep.
     k_max : int, optional
         Largest k (default ``min(n_lcc // 3, 1000)``, the authors' range).
+    k_rtol : float, optional
+        Relative precision of the k search (None: the preset's; "paper" 0 = exact
+        integer minimum of the searched curve, "fast" 0.1).
     n_init : int, optional
         Initialisations of the final mixture refit (None: the preset's).
     workers : int, default 1
@@ -659,9 +681,11 @@ def clusters(
         epochs=epochs,
         umap_epochs=umap_epochs,
         n_init=n_init,
+        k_rtol=k_rtol,
     )
     for name in ("walks_per_node", "walk_length", "dimensions", "window", "epochs", "n_init"):
         settings[name] = check_int(settings[name], name, func, low=1)
+    settings["k_rtol"] = check_float(settings["k_rtol"], "k_rtol", func, low=0.0)
     settings["umap_epochs"] = check_int(settings["umap_epochs"], "umap_epochs", func, low=1, allow_none=True)
     p = check_float(p, "p", func, low=0.0, low_inclusive=False)
     q = check_float(q, "q", func, low=0.0, low_inclusive=False)
@@ -730,7 +754,7 @@ def clusters(
     # 3. mixtures over k
     t0 = time.perf_counter()
     gm_labels, k_bic, table, bic_refit, n_bad = gaussian_mixture_bic(
-        reduced, seed=seeds["gmm"], k_search=k_search, k_max=k_max, n_init=settings["n_init"]
+        reduced, seed=seeds["gmm"], k_search=k_search, k_max=k_max, n_init=settings["n_init"], k_rtol=settings["k_rtol"]
     )
     if n_bad:
         notes.append(f"{n_bad} Gaussian-mixture fit(s) stopped at max_iter before converging (kept).")

@@ -22,12 +22,21 @@ from ._version import __version__
 from .box import Box
 from .frame import Frame
 
-__all__ = ["Box", "Frame", "errors", "__version__", "io", "topology", "mechanics", "yielding", "sim"]
+__all__ = ["Box", "Frame", "errors", "__version__", "io", "topology", "mechanics", "yielding", "sim",
+           "analyze", "analyze_frames", "analyze_many", "Analysis", "distributed_edge_betweenness"]
 
 _SUBPACKAGES = {"io", "topology", "mechanics", "yielding", "sim", "cli"}
 
 
+_LAZY = {"analyze": "._analyze", "analyze_frames": "._analyze", "analyze_many": "._analyze", "Analysis": "._analyze",
+         "distributed_edge_betweenness": "._analyze"}
+
+
 def __getattr__(name):
+    if name in _LAZY:
+        value = getattr(importlib.import_module(_LAZY[name], __name__), name)
+        globals()[name] = value
+        return value
     if name in _SUBPACKAGES:
         module = importlib.import_module(f".{name}", __name__)
         globals()[name] = module
@@ -36,4 +45,4 @@ def __getattr__(name):
 
 
 def __dir__():
-    return sorted(set(globals()) | _SUBPACKAGES)
+    return sorted(set(globals()) | _SUBPACKAGES | set(_LAZY))

@@ -299,8 +299,24 @@ class Box:
         return np.asarray(positions, dtype=np.float64) + np.asarray(images, dtype=np.float64) @ self._matrix.T
 
     def sheared(self, xy: float) -> "Box":
-        """The same box with tilt ``xy`` (Lees-Edwards deformation of the xy plane)."""
+        """The same box with its tilt factor set to ``xy`` (other numbers unchanged).
+
+        This is how HOOMD's Lees-Edwards runs describe the box. It is an affine simple
+        shear of the lattice only when ``yz == 0``; use :meth:`apply_shear` to deform a
+        general triclinic box by a strain increment.
+        """
         return Box(self.Lx, self.Ly, self.Lz, xy, self.xz, self.yz, periodic=self.periodic, origin=self.origin)
+
+    def apply_shear(self, gamma: float) -> "Box":
+        """The box deformed by simple shear ``x -> x + gamma y``: matrix ``F M`` with ``F = I + gamma e_x e_y^T``.
+
+        Changes ``xy`` by ``gamma`` and ``xz`` by ``gamma * yz`` (zero for HOOMD's usual
+        shear boxes); positions deform with ``positions @ F.T``.
+        """
+        g = check_float(gamma, "gamma", "Box.apply_shear")
+        return Box(
+            self.Lx, self.Ly, self.Lz, self.xy + g, self.xz + g * self.yz, self.yz, periodic=self.periodic, origin=self.origin
+        )
 
     # ------------------------------------------------------------------ dunder
     def __eq__(self, other) -> bool:

@@ -5,7 +5,9 @@ Subcommands:
 - ``gelnet info FILE``: frames, particles, types and box of a trajectory.
 - ``gelnet contacts FILE``: the contact network of one frame as a bond table (CSV or parquet).
 - ``gelnet simulate``: run a simulation scene (see :mod:`gelnet.sim`).
-- ``gelnet analyze FILE --out DIR``: bond classes of one frame (what exists so far).
+- ``gelnet analyze FILE --out DIR``: bond classes, summaries, modulus split (and yielding with
+  ``--reference``) of one frame: bonds.csv/.parquet, summary.json, labels.gsd (:func:`gelnet.analyze`).
+- ``gelnet report DIR [DIR ...] --out OUT``: the paper's figures as PNG and an HTML page.
 - ``gelnet demo``: make the small demo gel and analyse it (the README's first command).
 
 Exit codes: 0 success, 1 a gelnet error (bad input, unreadable file; one line on
@@ -126,69 +128,69 @@ def _parse_classes(text: str | None) -> tuple[str, ...] | None:
     return names
 
 
-def analyze_frame(frame, out: Path, *, delta: float, seed, quiet: bool = True, classes=None) -> dict:
-    """Contact network, bond classes and summary of one frame, written under ``out``.
+def analyze_frame(frame, out: Path, *, delta: float, seed, quiet: bool = True, classes=None, mechanics: bool = True,
+                  cache=True, cluster_options=None) -> dict:
+    """Bond classes, summaries and modulus split of one frame (:func:`gelnet.analyze`), written under ``out``.
 
-    Uses the bond classes and mechanics available in this installation; returns the summary dict.
+    Returns the summary dict (also written to ``out/summary.json``).
     """
-    from . import topology
+    from ._analyze import analyze
 
-    out.mkdir(parents=True, exist_ok=True)
-    t0 = time.perf_counter()
-    net = topology.contact_network(frame, delta=delta)
-    summary = {
-        "gelnet": __version__,
-        "particles": frame.n_particles,
-        "bonds": net.n_bonds,
-        "mean_coordination": 2 * net.n_bonds / max(frame.n_particles, 1),
-        "delta": delta,
-        "box": frame.box.to_hoomd(),
-        "periodic": list(frame.box.periodic),
-        "largest_component_fraction": 0.0,
-    }
-    if net.n_particles:
-        import numpy as np
-
-        comp = net.components()
-        summary["largest_component_fraction"] = float(np.bincount(comp).max() / net.n_particles)
-    if hasattr(topology, "bond_table"):
-        wanted = ALL_CLASSES if classes is None else classes
-        classes = [c for c in wanted if _class_available(topology, c)]
-        table = topology.bond_table(net, classes=tuple(classes), seed=seed)
-        summary["classes"] = classes
-        for col in ("in_tetrahedron", "in_bipyramid", "high_ebc"):
-            if col in table:
-                summary[f"fraction_{col}"] = float(table[col].mean()) if len(table) else 0.0
-        if "bridge" in table:
-            counts = table["bridge"].astype(str).value_counts()
-            summary["bridges_SB"] = int(counts.get("SB", 0))
-            summary["bridges_MB"] = int(counts.get("MB", 0))
-    else:
-        table = net.to_dataframe()
-    _write_table(table, out / "bonds.csv")
-    try:
-        _write_table(table, out / "bonds.parquet")
-    except ImportError:
-        pass
-    summary["seconds"] = time.perf_counter() - t0
-    _atomic_write_text(out / "summary.json", json.dumps(summary, indent=2, default=str))
-    return summary
+    a = analyze(frame, classes=ALL_CLASSES if classes is None else classes, delta=delta, seed=seed,
+                mechanics=mechanics, cache=cache, progress=not quiet, cluster_options=cluster_options)
+    a.write(out)
+    return a.to_dict()
 
 
-def _class_available(topology, name: str) -> bool:
-    if name == "bridges":
-        return hasattr(topology, "clusters") and hasattr(topology, "bridges")
-    return True
+def _cache_arg(args):
+    if getattr(args, "no_cache", False):
+        return False
+    return args.cache if getattr(args, "cache", None) else True
 
 
 def _cmd_analyze(args) -> int:
-    frame = _read(args)
+    from ._analyze import analyze
+
+    classes = _parse_classes(args.classes)
     out = Path(args.out)
-    summary = analyze_frame(
-        frame, out, delta=args.delta, seed=args.seed, quiet=args.quiet, classes=_parse_classes(args.classes)
+    opts = _reader_options(args)
+    fmt = opts.pop("format", None)
+    if fmt:
+        opts["format"] = fmt
+    cluster_options = {}
+    if args.cluster_options:
+        try:
+            cluster_options = dict(json.loads(args.cluster_options))
+        except (ValueError, TypeError) as exc:
+            from .errors import InvalidInputError
+
+            raise InvalidInputError(f"--cluster-options must be a JSON object, e.g. '{{\"k_max\": 20}}'. Got {args.cluster_options!r} ({exc}).") from None
+    if args.cluster_preset:
+        cluster_options["preset"] = args.cluster_preset
+    cluster_options = cluster_options or None
+    a = analyze(
+        args.file, frame=args.frame, classes=ALL_CLASSES if classes is None else classes, delta=args.delta,
+        seed=args.seed, mechanics=not args.no_mechanics, reference=args.reference, cache=_cache_arg(args),
+        progress=not args.quiet, cluster_options=cluster_options, open_options=opts or None,
+        backend=args.backend, n_jobs=args.jobs,
     )
-    _say(args, json.dumps(summary, indent=2, default=str))
-    _say(args, f"wrote {out / 'bonds.csv'} and {out / 'summary.json'}")
+    paths = a.write(out)
+    s = a.to_dict()
+    _say(args, f"{s['particles']} particles, {s['bonds']} bonds, classes {', '.join(s['classes']) or '-'}"
+         + (f"; G_A = {s['modulus']['G_A']:.4g}, G_NA = {s['modulus']['G_NA']:.4g}" if "modulus" in s else "")
+         + (f"; unavailable: {', '.join(s['unavailable'])}" if s["unavailable"] else "")
+         + f" ({s['seconds']:.1f} s)")
+    _say(args, f"wrote {', '.join(sorted(paths))} in {out}")
+    return 0
+
+
+def _cmd_report(args) -> int:
+    from .report import render
+
+    res = render(args.dirs, args.out, labels=args.labels.split(",") if args.labels else None)
+    _say(args, f"wrote {len(res.figures)} figures and {res.html} ({', '.join(res.figures)})")
+    if res.missing:
+        _say(args, "not drawn (no data): " + "; ".join(f"{k}: {v}" for k, v in res.missing.items()))
     return 0
 
 
@@ -252,6 +254,24 @@ def _parser() -> argparse.ArgumentParser:
         "--classes", default=None, help=f"comma-separated bond classes (default all: {','.join(ALL_CLASSES)})"
     )
     p.add_argument("--quiet", action="store_true")
+    p.add_argument("--reference", type=int, default=None,
+                   help="reference (quiescent) frame: also analyse yielding over the later frames")
+    p.add_argument("--no-mechanics", action="store_true", help="skip the shear modulus (G_A, G_NA)")
+    p.add_argument("--cluster-preset", default=None, choices=("paper", "fast"),
+                   help="clustering settings for the bridges class (default: paper)")
+    p.add_argument("--cluster-options", default=None,
+                   help='JSON object of gelnet.topology.clusters options, e.g. \'{"k_max": 40, "umap_epochs": 200}\'')
+    p.add_argument("--cache", default=None, help="cache directory (default $GELNET_CACHE_DIR or ~/.cache/gelnet)")
+    p.add_argument("--no-cache", action="store_true", help="do not read or write the cache")
+    p.add_argument("--backend", default="serial", choices=("serial", "processes", "dask"),
+                   help="frame backend of the yielding analyses")
+    p.add_argument("--jobs", type=int, default=None, help="worker processes for --backend processes")
+
+    p = sub.add_parser("report", help="figures (PNG) and an HTML page from one or more analysis directories")
+    p.add_argument("dirs", nargs="+", help="directories written by gelnet analyze (several: side-by-side comparison)")
+    p.add_argument("--out", required=True, help="output directory")
+    p.add_argument("--labels", default=None, help="comma-separated names of the systems (default: directory names)")
+    p.add_argument("--quiet", action="store_true")
 
     sub.add_parser("simulate", help="run a simulation scene (gelnet simulate --help)", add_help=False)
 
@@ -277,7 +297,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.command is None:
             ap.print_help()
             return 2
-        handler = {"info": _cmd_info, "contacts": _cmd_contacts, "analyze": _cmd_analyze, "demo": _cmd_demo}[args.command]
+        handler = {"info": _cmd_info, "contacts": _cmd_contacts, "analyze": _cmd_analyze, "report": _cmd_report,
+                   "demo": _cmd_demo}[args.command]
         handler = (lambda h: (lambda: h(args)))(handler)
     try:
         return handler()

@@ -122,3 +122,14 @@ def test_box_is_immutable_and_hashable():
         box.matrix[0, 0] = 1
     assert hash(box) == hash(gelnet.Box(10, 10, 10))
     assert box != gelnet.Box(10, 10, 10, periodic=(True, True, False))
+
+
+def test_apply_shear_is_affine(rng):
+    box = gelnet.Box(9, 11, 13, 0.2, -0.1, 0.3)
+    gamma = float(rng.uniform(-1, 1))
+    F = np.eye(3)
+    F[0, 1] = gamma
+    np.testing.assert_allclose(box.apply_shear(gamma).matrix, F @ box.matrix, atol=1e-12)
+    # sheared() only sets the tilt: the same as apply_shear when yz == 0
+    flat = gelnet.Box(9, 11, 13, 0.2, -0.1, 0.0)
+    assert flat.sheared(0.2 + gamma).isclose(flat.apply_shear(gamma))

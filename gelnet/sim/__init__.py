@@ -8,7 +8,7 @@ Nothing here imports numba until a run starts.
 """
 
 from ._cli import main_simulate
-from ._engine import SimulationError, SimulationResult, Stage, run, stages
+from ._engine import SimulationError, SimulationResult, Stage, contact_stability, run, stages
 from ._placement import PlacementError, random_placement
 from ._scene import (
     Interactions,
@@ -38,6 +38,7 @@ __all__ = [
     "SimulationResult",
     "Stage",
     "System",
+    "contact_stability",
     "gel_summary",
     "list_scenes",
     "load_scene",

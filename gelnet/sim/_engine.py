@@ -7,20 +7,22 @@ import math
 import os
 import sys
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from .._validation import check_choice
-from ..errors import GelnetError, InvalidInputError, MissingDependencyError
+from ..errors import GelnetError, GelnetWarning, MissingDependencyError
 from ._kernels_meta import (
     NPRM, NTAB, P_CRANGE, P_DT, P_HMIN, P_KAPPA, P_KT, T_A, T_FC, T_GAMMA, T_LUB, T_LUBCUT, T_MCUT, T_MORSE, T_RCC,
     T_RCD, T_RCUT,
 )
 from ._scene import ENGINES, Scene, load_scene
 
-__all__ = ["run", "SimulationResult", "SimulationError", "Stage", "stages", "build_system", "pair_table"]
+__all__ = ["run", "SimulationResult", "SimulationError", "Stage", "stages", "build_system", "pair_table",
+           "contact_stability"]
 
 CHECKPOINT = "checkpoint.npz"
 SCENE_FILE = "scene.toml"
@@ -209,11 +211,10 @@ def _truncate_gsd(path: Path, n: int) -> None:
 class _Run:
     """Mutable state of one engine run (private)."""
 
-    def __init__(self, scene: Scene, out: Path, *, progress: bool, method: str):
+    def __init__(self, scene: Scene, out: Path, *, progress: bool):
         self.scene = scene
         self.out = out
         self.progress = progress
-        self.method = method
         self.sysd = build_system(scene)
         self.stages = stages(scene)
         self.dt = scene.protocol.dt
@@ -232,6 +233,7 @@ class _Run:
         self.pi = self.pj = None
         self.tab = self.prm = None
         self.zeta = None
+        self.skin = SKIN
         self.gsd = self.log = None
         self.last_frame_step = -1
         self.last_log_step = -1
@@ -282,12 +284,13 @@ class _Run:
         K = self._k()
         self.tab, self.prm = pair_table(self.scene, st)
         self.zeta = self.stage_zeta()
+        self.skin = stage_skin(st, self.dt, self.box[1])
         old_rate = self.state[1]
         if st.rate != old_rate:
             # the implicit solvent is taken to be in steady shear from the start: add the affine profile
             self.vel[:, 0] += (st.rate - old_rate) * self.pos[:, 1]
         self.state[1] = st.rate
-        self.pi, self.pj = K.build_pairs(self.pos, self.sysd["typ"], self.sysd["radii"], self.box, self.tab, SKIN)
+        self.pi, self.pj = K.build_pairs(self.pos, self.sysd["typ"], self.sysd["radii"], self.box, self.tab, self.skin)
         self.disp[:] = 0.0
         self.state[2] = self.state[0]
         self.state[4] = K.compute_forces(self.pos, self.vel, self.sysd["typ"], self.sysd["radii"], self.zeta,
@@ -299,7 +302,7 @@ class _Run:
         s = self.sysd
         self.pi, self.pj = K.run_steps(self.pos, self.vel, self.force, self.image, s["typ"], s["radii"], s["mass"],
                                        self.zeta, self.pi, self.pj, self.disp, self.box, self.tab, self.prm,
-                                       self.state, self.seed, self.step, nsteps, SKIN, self.virial)
+                                       self.state, self.seed, self.step, nsteps, self.skin, self.virial)
         self.step += nsteps
         if not np.all(np.isfinite(self.pos[:4])) or not np.isfinite(self.state[4]):
             raise SimulationError(
@@ -403,6 +406,7 @@ class _Run:
         if self.stage_index < len(self.stages):
             self.tab, self.prm = pair_table(self.scene, self.stages[self.stage_index])
             self.zeta = self.stage_zeta()
+            self.skin = stage_skin(self.stages[self.stage_index], self.dt, self.box[1])
 
     # -------------------------------------------------------------- main loop
     def loop(self, *, entered: bool, kill_at=None):
@@ -448,6 +452,17 @@ class _Run:
         return time.perf_counter() - t0, self.step - step0
 
 
+def stage_skin(stage: Stage, dt: float, Ly: float) -> float:
+    """Pair-list skin: 0.4 a_S at rest; under shear wide enough for ~20 steps of image sliding (<= 1.5 a_S).
+
+    Across the y faces images slide by rate * dt * Ly per step, which forces a rebuild every skin / (rate dt Ly)
+    steps; a wider skin costs more pairs per force call but far fewer rebuilds.
+    """
+    if stage.rate == 0:
+        return SKIN
+    return float(min(1.5, max(SKIN, 20 * abs(stage.rate) * dt * Ly)))
+
+
 def _next_multiple(step, period):
     return (step // period + 1) * period
 
@@ -489,12 +504,32 @@ def _place_solvent(colloid_pos, colloid_radii, n, L, rng):
     return out - L * np.floor(out / L + 0.5)
 
 
+def contact_stability(scene: Scene) -> float:
+    r"""The largest Verlet stability number omega dt of the contact repulsion over the scene's colloid pairs.
+
+    omega = sqrt(k_max / mu) with k_max = 3 f_c s^3 / delta_c (the stiffness just inside the contact range,
+    s = (a_i + a_j)/2) and mu the pair's reduced mass. Velocity Verlet is stable for omega dt < 2; the paper's
+    dt = 1e-3 gives 0.95 (small-large pairs). Returns 0 when the contact term is off.
+    """
+    ia, sy = scene.interactions, scene.system
+    if not ia.contact or ia.contact_fc_kT == 0:
+        return 0.0
+    radii = [a for a, n in ((sy.a_small, sy.n_small), (sy.a_large, sy.n_large)) if n]
+    worst = 0.0
+    for ai in radii:
+        for aj in radii:
+            k = 3 * ia.contact_fc_kT * ia.kT * ((ai + aj) / 2) ** 3 / ia.contact_range
+            mi, mj = sy.colloid_mass(ai), sy.colloid_mass(aj)
+            worst = max(worst, math.sqrt(k * (mi + mj) / (mi * mj)) * scene.protocol.dt)
+    return worst
+
+
 def _default_out(scene: Scene) -> Path:
     return Path("runs") / f"{scene.name}-{scene.run_id}"
 
 
 def run(scene, *, engine: str | None = None, out=None, resume: bool = False, progress: bool = False,
-        method: str = "numba", _kill_at: int | None = None) -> SimulationResult:
+        _kill_at: int | None = None) -> SimulationResult:
     """Run a scene: place, equilibrate, gel, [quench], [shear]; write GSD, log and checkpoints.
 
     Parameters
@@ -518,9 +553,23 @@ def run(scene, *, engine: str | None = None, out=None, resume: bool = False, pro
     -------
     SimulationResult
 
+    Raises
+    ------
+    SimulationError
+        Existing output without ``resume``, a checkpoint of another scene, or an unstable integration.
+    MissingDependencyError
+        For the "lammps" and "hoomd" engines (not implemented yet).
+
+    Warns
+    -----
+    GelnetWarning
+        When ``protocol.dt`` puts the contact repulsion at omega dt > 1.5 (:func:`contact_stability`).
+
     Notes
     -----
-    Cost O(N) per step (Verlet pair list from a cell list, skin 0.4 a_S). See docs/sim.md for timings.
+    Cost O(N) per step (Verlet pair list from a cell list). The force kernels are numba (compiled on
+    first use, cached on disk); their numpy twins in ``gelnet.sim._reference`` are the test references.
+    Timings: docs/sim.md.
 
     Examples
     --------
@@ -530,16 +579,23 @@ def run(scene, *, engine: str | None = None, out=None, resume: bool = False, pro
     scene = load_scene(scene)
     engine = scene.engine if engine is None else engine
     check_choice(engine, "engine", "gelnet.sim.run", ENGINES)
-    check_choice(method, "method", "gelnet.sim.run", ("numba",))
     if engine != "embedded":
         raise MissingDependencyError(
             f"The {engine!r} engine is not available in this version of gelnet (planned: see docs/sim.md, "
             "'What is left'). Use engine='embedded'."
         )
+    stab = contact_stability(scene)
+    if stab > 1.5:
+        warnings.warn(
+            f"protocol.dt = {scene.protocol.dt:g} puts the stiff contact repulsion at omega dt = {stab:.2f} (velocity "
+            "Verlet is unstable above 2 and inaccurate well before): use dt <= "
+            f"{scene.protocol.dt * 1.0 / stab:.2g} for omega dt <= 1.",
+            GelnetWarning, stacklevel=2,
+        )
     out = _default_out(scene) if out is None else Path(out)
     out.mkdir(parents=True, exist_ok=True)
     ck = out / CHECKPOINT
-    r = _Run(scene, out, progress=progress, method=method)
+    r = _Run(scene, out, progress=progress)
     if resume and ck.exists():
         old = out / SCENE_FILE
         if old.exists():
@@ -555,7 +611,8 @@ def run(scene, *, engine: str | None = None, out=None, resume: bool = False, pro
         r.log = _open_gsd(out / scene.output.log, "a")
         resumed = True
     else:
-        if ck.exists() or (out / scene.output.gsd).exists():
+        # with resume=True and no checkpoint yet (killed during placement) the run starts afresh
+        if not resume and (ck.exists() or (out / scene.output.gsd).exists()):
             raise SimulationError(
                 f"{out} already holds a run. Pass resume=True (--resume) to continue or finish it, or choose another "
                 "out directory."

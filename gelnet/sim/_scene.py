@@ -536,7 +536,7 @@ def mason_to_shear_rate(mason: float, *, D0: float = 1.2, eta: float = 0.3, a_sm
     Examples
     --------
     >>> round(mason_to_shear_rate(5.9), 4)
-    1.2521
+    1.252
     """
     mason = check_float(mason, "mason", "mason_to_shear_rate", low=0.0)
     return mason * D0 * a_small / (6 * math.pi * eta * a_small**3)
@@ -561,7 +561,7 @@ def load_scene(name_or_path) -> Scene:
         return Scene.from_dict(name_or_path)
     text = str(name_or_path)
     path = Path(text)
-    if path.suffix == ".toml" or path.exists():
+    if path.suffix == ".toml" or path.is_file():
         if not path.exists():
             raise InvalidInputError(f"The scene file {text!r} does not exist.")
         return Scene.from_toml(path)

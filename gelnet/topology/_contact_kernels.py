@@ -178,15 +178,17 @@ def cell_list_contacts(s, matrix, periodic, radii, delta, rcut):
     while np.prod(ncell) > max(8 * len(s), 27):
         ncell = np.maximum(1, ncell // 2)
     kern = _kernels()["cell_pairs"]
+    # fresh writable C-contiguous copies: numba compiles (and caches) one specialisation per array layout and
+    # read-only flag, so always passing the same kind keeps a single cached kernel
     return kern(
-        np.ascontiguousarray(s, dtype=np.float64),
-        np.ascontiguousarray(matrix, dtype=np.float64),
-        periodic,
-        ncell,
-        lo,
-        span,
+        np.array(s, dtype=np.float64, order="C"),
+        np.array(matrix, dtype=np.float64, order="C"),
+        np.array(periodic, dtype=np.bool_),
+        np.array(ncell, dtype=np.int64),
+        np.array(lo, dtype=np.float64),
+        np.array(span, dtype=np.float64),
         float(rcut),
-        np.ascontiguousarray(radii, dtype=np.float64),
+        np.array(radii, dtype=np.float64, order="C"),
         float(delta),
     )
 

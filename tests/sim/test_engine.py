@@ -176,7 +176,7 @@ def test_quick_gelation_forms_bonds(tmp_path, seed):
     first = gs.gel_summary(frame(frames[0]))
     last = gs.gel_summary(frame(frames[-1]))
     assert first.mean_coordination < 0.4
-    assert last.mean_coordination > 0.6
+    assert last.mean_coordination > 0.5  # 12 seeds: 0.98 +- 0.12 at t = 20
     net = gelnet.topology.contact_network(frame(frames[-1]), delta=0.05)
     # bonded pairs sit in the Morse well held off by the contact repulsion (float32 positions)
     assert np.median(net.h) < 0.02 and net.h.min() > -0.01
@@ -191,3 +191,79 @@ def test_reduced_demo_percolates_with_coordination_4_to_8(tmp_path):
                                     gelnet.Box(*f.configuration.box[:4])))
     assert s.percolates
     assert 4.0 <= s.mean_coordination <= 8.0
+
+
+def test_contact_stability_number_and_warning(tmp_path):
+    from gelnet.sim._engine import contact_stability
+
+    sc = tiny()
+    # S-L pair: k = 3 f_c s^3 / delta_c with s = 1.5, reduced mass of 12.57 and 100.5
+    mS, mL = 3 * 4 / 3 * np.pi, 3 * 4 / 3 * np.pi * 8
+    k = 3 * 1000.0 * 1.5**3 / 1e-3
+    assert contact_stability(sc) == pytest.approx(np.sqrt(k * (mS + mL) / (mS * mL)) * 1e-3)
+    assert 0.9 < contact_stability(sc) < 1.0
+    fast = sc.replace(**{"protocol.dt": 0.002, "protocol.gelate": 0.01, "protocol.equilibrate": 0.0})
+    with pytest.warns(gelnet.errors.GelnetWarning, match="omega dt"):
+        gs.run(fast, out=tmp_path / "fast")
+
+
+@pytest.mark.slow
+def test_resume_after_a_real_sigkill(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    sc = _resume_scene(1).replace(**{"protocol.gelate": 20.0, "output.checkpoint_period": 2000})
+    path = sc.write(tmp_path / "scene.toml")
+    ref = gs.run(sc, out=tmp_path / "ref")
+    out = tmp_path / "killed"
+    code = f"import gelnet.sim as gs; gs.run(gs.load_scene({str(path)!r}), out={str(out)!r})"
+    proc = subprocess.Popen([sys.executable, "-c", code])
+    try:
+        deadline = time.time() + 120
+        while time.time() < deadline:
+            ck = out / "checkpoint.npz"
+            if ck.exists():
+                with np.load(ck) as z:
+                    if int(z["step"]) >= 4000:
+                        break
+            time.sleep(0.05)
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        proc.wait()
+    assert proc.returncode == -signal.SIGKILL
+    res = gs.run(sc, out=out, resume=True)
+    assert res.resumed
+    _assert_same_run(ref, res)
+
+
+def test_gelnet_io_reads_the_engine_output(tmp_path, seed):
+    sc, res = _sheared(tmp_path, seed, **{"protocol.shear": {"strain": 0.7, "rate": 2.0}})
+    frame = gelnet.io.read_frame(res.trajectory, index=-1)
+    raw = _frames(res.trajectory)[-1]
+    assert frame.n_particles == sc.system.n_colloids
+    assert frame.strain == pytest.approx(raw.log["gelnet/strain"][0])
+    assert frame.strain == pytest.approx(0.7, abs=3e-3)
+    assert frame.box.xy == pytest.approx(raw.configuration.box[3]) and frame.box.xy < 0  # flipped at 0.5
+    np.testing.assert_array_equal(np.unique(frame.radii), [1.0, 2.0])
+    np.testing.assert_allclose(frame.unwrapped_positions, _unwrapped(raw), atol=1e-4)
+    with gelnet.io.open(res.trajectory) as traj:
+        assert len(traj) == len(_frames(res.trajectory))
+
+
+def test_pair_list_stays_complete_through_shear_and_flips(tmp_path, seed):
+    from gelnet.sim import _reference as R
+    from gelnet.sim._engine import build_system, pair_table, stages
+
+    sc, res = _sheared(tmp_path, seed, **{"protocol.shear": {"strain": 1.3, "rate": 2.0, "kappa": 10.0}})
+    st = stages(sc)[-1]
+    tab, _ = pair_table(sc, st)
+    s = build_system(sc)
+    with np.load(res.directory / "checkpoint.npz") as ck:
+        assert ck["state"][5] >= 1  # at least one tilt flip happened
+        have = set(zip(ck["pi"].tolist(), ck["pj"].tolist()))
+        i, j = R.build_pairs(ck["pos"], s["typ"], s["radii"], ck["box"], tab, 0.0)
+    need = set(zip(i.tolist(), j.tolist()))
+    assert need and need <= have

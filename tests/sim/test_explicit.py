@@ -47,9 +47,9 @@ def test_dpd_fluid_holds_kT_and_conserves_momentum(tmp_path, seed):
     res = gs.run(sc, out=tmp_path / "dpd")
     kT, nw = _solvent_kT(res)
     assert nw == pytest.approx(3 * (7.0**3 - 4 / 3 * np.pi / 8), abs=1)
-    # ~1,000 beads over 1 time unit right after equilibration: ~1 % statistical error plus < 1 % of heat from the
-    # initial structure still relaxing (the 1 % test over 20 time units is the slow one below)
-    assert kT == pytest.approx(0.1, rel=0.03)
+    # ~1,000 beads over 1 time unit right after equilibration: measured over 10 seeds 0.1006 +- 0.0017 (the
+    # global kinetic energy decorrelates in ~1 time unit); 6 % is 3.5 sigma. The 1 % test (20 time units) is slow.
+    assert kT == pytest.approx(0.1, rel=0.06)
     _momentum_is_conserved(res)
 
 
@@ -73,5 +73,5 @@ def test_explicit_shear_gives_linear_profile_and_positive_stress(tmp_path, seed)
     assert np.polyfit(y, vx, 1)[0] == pytest.approx(1.0, rel=0.1)
     with gsd.hoomd.open(str(res.log)) as t:
         s = np.array([f.log["gelnet/shear_stress"][0] for f in t if f.log["gelnet/strain"][0] > 0.3])
-    # DPD fluid viscosity ~0.3 (Groot-Warren): sigma_xy = eta * rate > 0
-    assert 0.1 < s.mean() < 0.6
+    # DPD fluid viscosity ~0.32 (Groot-Warren): sigma_xy = eta * rate; 4 seeds gave 0.22-0.34 (+- ~0.06 each)
+    assert 0.05 < s.mean() < 0.7

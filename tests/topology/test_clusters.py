@@ -85,6 +85,8 @@ def test_search_finds_minimum_of_unimodal_curves(rng, method):
         if k_max > 100:
             assert len(cache) < k_max / 3  # and it is much cheaper
         assert all(cache[k] == full[k] for k in cache)
+        kr, cr = search_k(f, 1, k_max, method, rtol=0.1)  # the "fast" preset's tolerance
+        assert abs(kr - k0) <= max(8, 0.15 * k0)
 
 
 def test_search_exhaustive_tie_goes_to_smallest_k():

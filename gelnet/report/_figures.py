@@ -1,0 +1,495 @@
+"""The paper's figures (1e, 1f, 2, 3, 4, S1) from analysis directories, and the HTML report."""
+
+from __future__ import annotations
+
+import html
+import json
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import InvalidInputError, MissingDependencyError
+
+__all__ = ["Run", "Figure", "ReportResult", "load_run", "plot_overlaps", "plot_ebc_ccdf", "plot_composition",
+           "plot_moduli", "plot_yielding", "plot_fabric", "render"]
+
+COLORS = {"all": "black", "tetrahedra": "tab:blue", "bipyramids": "tab:green", "high_ebc": "tab:orange",
+          "SB": "tab:red", "MB": "tab:purple", "bridges": "tab:brown", "other": "tab:gray"}
+KIND_COLORS = {"SS": "#4c72b0", "SL": "#dd8452", "LL": "#55a868"}
+_TABLES = ("bonds", "overlaps", "composition", "ebc_ccdf", "modulus_by_class", "survival", "d2min", "fabric",
+           "bond_strain", "stress")
+
+
+@dataclass(frozen=True, eq=False)
+class Run:
+    """One analysed system: its label, summary (summary.json) and tables (name -> DataFrame)."""
+
+    label: str
+    summary: dict
+    tables: dict = field(repr=False)
+    path: Path | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class Figure:
+    """A drawn figure and the tidy table behind it (one ``system`` column per run)."""
+
+    name: str
+    figure: Any = field(repr=False)
+    data: Any = field(repr=False)
+    title: str = ""
+
+    def save(self, path, *, dpi: int = 120) -> Path:
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f".{path.name}.tmp.png")
+        self.figure.savefig(tmp, dpi=dpi)
+        os.replace(tmp, path)
+        return path
+
+
+@dataclass(frozen=True, eq=False)
+class ReportResult:
+    """What :func:`render` wrote: figure name -> PNG path, the data, the HTML page and what was not drawn."""
+
+    figures: dict
+    data: dict = field(repr=False)
+    html: Path | None = None
+    missing: dict = field(default_factory=dict)
+
+
+def _matplotlib():
+    try:
+        import matplotlib  # noqa: F401
+        from matplotlib.figure import Figure as MplFigure
+    except ImportError as exc:
+        raise MissingDependencyError(
+            f"gelnet.report needs matplotlib ({exc}). Install it with: pip install 'gelnet[plot]'."
+        ) from exc
+    return MplFigure
+
+
+def load_run(source, *, label: str | None = None) -> Run:
+    """Load a ``gelnet analyze`` output directory (or wrap an :class:`gelnet.Analysis`).
+
+    Raises FileNotFoundError for a missing directory and InvalidInputError for a directory
+    without summary.json.
+    """
+    import pandas as pd
+
+    if isinstance(source, Run):
+        return source
+    if type(source).__name__ == "Analysis":
+        tables = {"bonds": source.bond_table, "overlaps": source.overlaps, "composition": source.composition,
+                  "ebc_ccdf": source.ebc_ccdf, "modulus_by_class": source.modulus_by_class, **source.yielding}
+        tables = {k: v for k, v in tables.items() if v is not None}
+        return Run(label or Path(source.source).stem or "system", source.to_dict(), tables, None)
+    p = Path(source)
+    if not p.exists():
+        raise FileNotFoundError(f"No such analysis directory: '{p}'")
+    if not p.is_dir() or not (p / "summary.json").is_file():
+        raise InvalidInputError(
+            f"'{p}' is not a gelnet analyze output directory (no summary.json); run `gelnet analyze TRAJ --out {p}` first."
+        )
+    summary = json.loads((p / "summary.json").read_text())
+    tables = {}
+    for name in _TABLES:
+        f = p / f"{name}.csv"
+        if f.is_file():
+            tables[name] = pd.read_csv(f)
+    return Run(label or p.resolve().name, summary, tables, p)
+
+
+def _runs(runs) -> list[Run]:
+    if isinstance(runs, (str, os.PathLike, Run)) or type(runs).__name__ == "Analysis":
+        runs = [runs]
+    out = [load_run(r) for r in runs]
+    if not out:
+        raise InvalidInputError("gelnet.report needs at least one analysis run.")
+    return _distinct(out)
+
+
+def _distinct(runs: list[Run]) -> list[Run]:
+    """Make labels distinct (side-by-side panels and the data's ``system`` column must tell runs apart):
+    a repeated directory name gets its parent's name in front, then an index."""
+    labels = [r.label for r in runs]
+    if len(set(labels)) < len(labels):
+        labels = [f"{r.path.resolve().parent.name}/{r.label}" if r.path is not None else r.label for r in runs]
+    seen = {}
+    for k, lab in enumerate(labels):
+        if lab in seen:
+            labels[k] = f"{lab}-{k}"
+        seen[labels[k]] = True
+    return [r if r.label == lab else Run(lab, r.summary, r.tables, r.path) for r, lab in zip(runs, labels)]
+
+
+def _need(run: Run, name: str, what: str):
+    t = run.tables.get(name)
+    if t is None or len(t) == 0:
+        raise InvalidInputError(f"{what} needs the {name} table, which run {run.label!r} does not have.")
+    return t
+
+
+def _grid(n_panels_per_run: int, n_runs: int, *, width=4.0, height=3.2):
+    MplFigure = _matplotlib()
+    fig = MplFigure(figsize=(width * n_runs, height * n_panels_per_run), layout="constrained")
+    axes = fig.subplots(n_panels_per_run, n_runs, squeeze=False)
+    return fig, axes
+
+
+# ---------------------------------------------------------------------------- Fig. 1e
+_OVERLAP_PANELS = (("tetrahedra", ("high_ebc", "MB", "SB")), ("high_ebc", ("tetrahedra", "MB", "SB")))
+
+
+def plot_overlaps(runs) -> Figure:
+    """Fig. 1e: fraction of each class's bonds that are tetrahedral (left) and high-EBC (right).
+
+    Data: columns system, in, of, n_of, n_both, fraction (= n_both / n_of).
+    """
+    import pandas as pd
+
+    runs = _runs(runs)
+    rows = []
+    for r in runs:
+        ov = _need(r, "overlaps", "Fig. 1e")
+        for target, sources in _OVERLAP_PANELS:
+            sub = ov[(ov["in"] == target) & ov["of"].isin(sources)]
+            for _, row in sub.iterrows():
+                rows.append({"system": r.label, "in": target, "of": row["of"], "n_of": int(row["n_of"]),
+                             "n_both": int(row["n_both"]), "fraction": float(row["fraction"])})
+    data = pd.DataFrame(rows, columns=["system", "in", "of", "n_of", "n_both", "fraction"])
+    if data.empty:
+        raise InvalidInputError("Fig. 1e needs at least two of the classes tetrahedra, ebc and bridges.")
+    fig, axes = _grid(1, 2, width=4.5)
+    width = 0.8 / len(runs)
+    for p, (target, sources) in enumerate(_OVERLAP_PANELS):
+        ax = axes[0, p]
+        present = [s for s in sources if s in set(data.loc[data["in"] == target, "of"])]
+        for k, r in enumerate(runs):
+            d = data[(data["system"] == r.label) & (data["in"] == target)].set_index("of")
+            vals = [d["fraction"].get(s, np.nan) for s in present]
+            ax.bar(np.arange(len(present)) + (k - (len(runs) - 1) / 2) * width, vals, width, label=r.label)
+        ax.set_xticks(np.arange(len(present)), [s.replace("_", " ") for s in present])
+        ax.set_ylim(0, 1)
+        ax.set_ylabel(f"fraction in {target.replace('_', '-')}")
+    if len(runs) > 1:
+        axes[0, 1].legend(fontsize="small")
+    fig.suptitle("Fig. 1e: class overlaps")
+    return Figure("fig1e_overlaps", fig, data, "Fig. 1e: overlaps between bond classes")
+
+
+# ---------------------------------------------------------------------------- Fig. 1f
+def plot_ebc_ccdf(runs, *, classes=("tetrahedra", "high_ebc", "SB", "MB", "other", "all")) -> Figure:
+    """Fig. 1f: CCDF of the EBC (÷ n_bonds) per class, log-log, one panel per system.
+
+    Data: columns system, class, value, ccdf, n. Within a class the CCDF is non-increasing
+    in value, starts at 1 and stays > 0 (inclusive CCDF).
+    """
+    import pandas as pd
+
+    runs = _runs(runs)
+    parts = []
+    for r in runs:
+        c = _need(r, "ebc_ccdf", "Fig. 1f")
+        c = c[c["class"].isin(classes)].assign(system=r.label)
+        parts.append(c[["system", "class", "value", "ccdf", "n"]])
+    data = pd.concat(parts, ignore_index=True)
+    fig, axes = _grid(1, len(runs))
+    for k, r in enumerate(runs):
+        ax = axes[0, k]
+        d = data[data["system"] == r.label]
+        for name in classes:
+            s = d[d["class"] == name]
+            if len(s):
+                pos = s["value"] > 0
+                ax.step(s["value"][pos], s["ccdf"][pos], where="post", color=COLORS.get(name), label=name,
+                        lw=2.2 if name == "all" else 1.5, ls="--" if name == "all" else "-")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("EBC / n_bonds")
+        ax.set_ylabel("CCDF")
+        ax.set_title(r.label)
+        ax.legend(fontsize="x-small")
+    fig.suptitle("Fig. 1f: edge-betweenness CCDF by class")
+    return Figure("fig1f_ebc_ccdf", fig, data, "Fig. 1f: EBC CCDF by bond class")
+
+
+# ---------------------------------------------------------------------------- Fig. 2
+def plot_composition(runs, *, classes=("all", "tetrahedra", "high_ebc", "SB", "MB", "other")) -> Figure:
+    """Fig. 2: composition of each class by bond kind (SS / SL / LL), stacked bars summing to 1.
+
+    Data: columns system, class, kind, count, fraction (fractions of a non-empty class sum to 1).
+    """
+    import pandas as pd
+
+    runs = _runs(runs)
+    parts = []
+    for r in runs:
+        c = _need(r, "composition", "Fig. 2")
+        parts.append(c[c["class"].isin(classes)].assign(system=r.label)[["system", "class", "kind", "count",
+                                                                          "fraction"]])
+    data = pd.concat(parts, ignore_index=True)
+    data = data[data.groupby(["system", "class"])["count"].transform("sum") > 0].reset_index(drop=True)
+    kinds = sorted(data["kind"].astype(str).unique(), key=lambda s: (len(s), s))
+    fig, axes = _grid(1, len(runs))
+    for k, r in enumerate(runs):
+        ax = axes[0, k]
+        d = data[data["system"] == r.label]
+        present = [c for c in classes if c in set(d["class"])]
+        bottom = np.zeros(len(present))
+        for kind in kinds:
+            vals = np.array([d.loc[(d["class"] == c) & (d["kind"] == kind), "fraction"].sum() for c in present])
+            ax.bar(np.arange(len(present)), vals, 0.7, bottom=bottom, label=kind, color=KIND_COLORS.get(kind))
+            bottom += vals
+        ax.set_xticks(np.arange(len(present)), [c.replace("_", " ") for c in present], rotation=30)
+        ax.set_ylim(0, 1)
+        ax.set_ylabel("fraction of bonds")
+        ax.set_title(r.label)
+        ax.legend(fontsize="small")
+    fig.suptitle("Fig. 2: composition by bond kind")
+    return Figure("fig2_composition", fig, data, "Fig. 2: SS / SL / LL composition of each bond class")
+
+
+# ---------------------------------------------------------------------------- Fig. 3
+def plot_moduli(runs) -> Figure:
+    """Fig. 3: per-bond G_A and G_NA of each class, normalised by the tetrahedral bonds.
+
+    Data: columns system, class, n_bonds, G_A_mean, G_NA_mean, G_A_rel, G_NA_rel
+    (``*_rel`` = class mean / tetrahedra mean, so tetrahedra are 1).
+    """
+    import pandas as pd
+
+    runs = _runs(runs)
+    parts = []
+    for r in runs:
+        m = _need(r, "modulus_by_class", "Fig. 3")
+        if "G_A_rel" not in m:
+            raise InvalidInputError(f"Fig. 3 normalises by the tetrahedra; run {r.label!r} has no tetrahedra class.")
+        parts.append(m.assign(system=r.label)[["system", "class", "n_bonds", "G_A_mean", "G_NA_mean", "G_A_rel",
+                                               "G_NA_rel"]])
+    data = pd.concat(parts, ignore_index=True)
+    fig, axes = _grid(1, 2, width=4.5)
+    classes = list(dict.fromkeys(data["class"]))
+    width = 0.8 / len(runs)
+    for p, col in enumerate(("G_A_rel", "G_NA_rel")):
+        ax = axes[0, p]
+        for k, r in enumerate(runs):
+            d = data[data["system"] == r.label].set_index("class")
+            ax.bar(np.arange(len(classes)) + (k - (len(runs) - 1) / 2) * width,
+                   [d[col].get(c, np.nan) for c in classes], width, label=r.label)
+        ax.axhline(1.0, color="k", lw=0.8, ls=":")
+        ax.set_xticks(np.arange(len(classes)), [c.replace("_", " ") for c in classes], rotation=30)
+        ax.set_ylabel(("$G_A$" if p == 0 else "$G_{NA}$") + " per bond / tetrahedra")
+    if len(runs) > 1:
+        axes[0, 1].legend(fontsize="small")
+    fig.suptitle("Fig. 3: affine and non-affine modulus by class")
+    return Figure("fig3_moduli", fig, data, "Fig. 3: G_A and G_NA per bond by class, normalised by tetrahedra")
+
+
+# ---------------------------------------------------------------------------- Fig. 4
+def plot_yielding(runs, *, classes=("tetrahedra", "high_ebc", "SB", "MB", "other", "all")) -> Figure:
+    """Fig. 4: (top) stress-strain with the overshoot marked and the cumulative broken fraction
+    per class; (bottom) mean D²min per class vs strain. One column per system.
+
+    Data: tidy columns system, quantity ("stress", "fraction_broken", "d2min"), class, strain,
+    value; the overshoot strain of each system is in ``data.attrs["overshoot"]``.
+    """
+    import pandas as pd
+
+    runs = _runs(runs)
+    parts = []
+    overshoot = {}
+    for r in runs:
+        surv = _need(r, "survival", "Fig. 4")
+        s = surv[surv["class"].isin(classes)]
+        parts.append(pd.DataFrame({"system": r.label, "quantity": "fraction_broken", "class": s["class"],
+                                   "strain": s["strain"], "value": s["fraction_broken"]}))
+        d2 = r.tables.get("d2min")
+        if d2 is not None and len(d2):
+            d2 = d2[d2["class"].isin(classes)]
+            parts.append(pd.DataFrame({"system": r.label, "quantity": "d2min", "class": d2["class"],
+                                       "strain": d2["strain"], "value": d2["mean"]}))
+        st = r.tables.get("stress")
+        if st is not None and len(st):
+            parts.append(pd.DataFrame({"system": r.label, "quantity": "stress", "class": "all",
+                                       "strain": st["strain"], "value": st["stress"]}))
+        o = (r.summary.get("yielding") or {}).get("overshoot")
+        if o and o.get("found"):
+            overshoot[r.label] = float(o["strain"])
+    data = pd.concat(parts, ignore_index=True)
+    data.attrs["overshoot"] = overshoot
+    fig, axes = _grid(2, len(runs))
+    for k, r in enumerate(runs):
+        d = data[data["system"] == r.label]
+        ax = axes[0, k]
+        st = d[d["quantity"] == "stress"]
+        fb = d[d["quantity"] == "fraction_broken"]
+        axb = ax
+        if len(st):
+            ax.plot(st["strain"], st["value"], color="k", lw=1.2, label="stress")
+            ax.set_ylabel("shear stress")
+            axb = ax.twinx()
+        for name in classes:
+            s = fb[fb["class"] == name]
+            if len(s):
+                axb.plot(s["strain"], s["value"], color=COLORS.get(name), label=name, ls="--" if name == "all" else "-")
+        axb.set_ylabel("cumulative fraction broken")
+        axb.set_ylim(0, 1.02)
+        axb.legend(fontsize="x-small", loc="lower right")
+        if r.label in overshoot:
+            ax.axvline(overshoot[r.label], color="tab:red", ls=":", lw=1.2)
+        ax.set_title(r.label)
+        ax.set_xlabel("strain")
+        ax2 = axes[1, k]
+        dd = d[d["quantity"] == "d2min"]
+        for name in classes:
+            s = dd[dd["class"] == name]
+            if len(s):
+                ax2.plot(s["strain"], s["value"], color=COLORS.get(name), label=name, ls="--" if name == "all" else "-")
+        if r.label in overshoot:
+            ax2.axvline(overshoot[r.label], color="tab:red", ls=":", lw=1.2)
+        ax2.set_xlabel("strain")
+        ax2.set_ylabel(r"mean $D^2_{min}$")
+        if len(dd):
+            ax2.legend(fontsize="x-small")
+    fig.suptitle("Fig. 4: yielding by bond class")
+    return Figure("fig4_yielding", fig, data, "Fig. 4: stress-strain, broken bonds and D²min by class")
+
+
+# ---------------------------------------------------------------------------- Fig. S1
+def plot_fabric(runs, *, classes=("tetrahedra", "high_ebc", "SB", "MB", "other", "all")) -> Figure:
+    """Fig. S1: shear component of the fabric tensor a_xy and mean bond strain per class vs strain.
+
+    Data: tidy columns system, quantity ("a_xy", "bond_strain"), class, strain, value.
+    """
+    import pandas as pd
+
+    runs = _runs(runs)
+    parts = []
+    for r in runs:
+        fab = _need(r, "fabric", "Fig. S1")
+        f = fab[fab["class"].isin(classes)]
+        parts.append(pd.DataFrame({"system": r.label, "quantity": "a_xy", "class": f["class"], "strain": f["strain"],
+                                   "value": f["a_xy"]}))
+        bs = r.tables.get("bond_strain")
+        if bs is not None and len(bs):
+            b = bs[bs["class"].isin(classes)]
+            parts.append(pd.DataFrame({"system": r.label, "quantity": "bond_strain", "class": b["class"],
+                                       "strain": b["strain"], "value": b["mean_bond_strain"]}))
+    data = pd.concat(parts, ignore_index=True)
+    fig, axes = _grid(2, len(runs))
+    for k, r in enumerate(runs):
+        d = data[data["system"] == r.label]
+        for row, (q, ylabel) in enumerate((("a_xy", "fabric $a_{xy}$"), ("bond_strain", "mean bond strain"))):
+            ax = axes[row, k]
+            dq = d[d["quantity"] == q]
+            for name in classes:
+                s = dq[dq["class"] == name]
+                if len(s):
+                    ax.plot(s["strain"], s["value"], color=COLORS.get(name), label=name,
+                            ls="--" if name == "all" else "-")
+            ax.set_xlabel("strain")
+            ax.set_ylabel(ylabel)
+            if row == 0:
+                ax.set_title(r.label)
+            if len(dq):
+                ax.legend(fontsize="x-small")
+    fig.suptitle("Fig. S1: fabric and bond strain by class")
+    return Figure("figS1_fabric", fig, data, "Fig. S1: fabric tensor and strain per bond by class")
+
+
+# ---------------------------------------------------------------------------- report
+_PLOTS = (plot_overlaps, plot_ebc_ccdf, plot_composition, plot_moduli, plot_yielding, plot_fabric)
+_SUMMARY_KEYS = ("particles", "bonds", "mean_coordination", "largest_component_fraction", "fraction_in_tetrahedron",
+                 "fraction_in_bipyramid", "fraction_high_ebc", "bridges_SB", "bridges_MB")
+
+
+def render(dirs, out, *, labels=None, dpi: int = 120) -> ReportResult:
+    """Draw every figure the runs have data for; write PNGs, their data (CSV) and ``index.html`` under ``out``.
+
+    Parameters
+    ----------
+    dirs : path, sequence of paths, or Analysis objects
+        ``gelnet analyze`` output directories; several give side-by-side comparisons.
+    out : path
+        Output directory.
+    labels : sequence of str, optional
+        System names (default: the directory names).
+
+    Returns
+    -------
+    ReportResult
+        ``figures`` (name -> PNG path), ``data`` (name -> DataFrame), ``html`` and ``missing``
+        (figure -> why it was not drawn: e.g. no yielding data).
+    """
+    if isinstance(dirs, (str, os.PathLike)):
+        dirs = [dirs]
+    dirs = list(dirs)
+    if labels is not None and len(labels) != len(dirs):
+        raise InvalidInputError(f"render got {len(labels)} labels for {len(dirs)} runs.")
+    runs = [load_run(d, label=None if labels is None else labels[k]) for k, d in enumerate(dirs)]
+    runs = _distinct(runs)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    figures, data, missing, titles = {}, {}, {}, {}
+    for plot in _PLOTS:
+        name = plot.__name__
+        try:
+            fig = plot(runs)
+        except InvalidInputError as exc:
+            missing[name.removeprefix("plot_")] = str(exc)
+            continue
+        figures[fig.name] = fig.save(out / f"{fig.name}.png", dpi=dpi)
+        fig.data.to_csv(out / f"{fig.name}.csv", index=False)
+        data[fig.name] = fig.data
+        titles[fig.name] = fig.title
+    page = out / "index.html"
+    tmp = out / ".index.html.tmp"
+    tmp.write_text(_html(runs, figures, titles, missing))
+    os.replace(tmp, page)
+    return ReportResult(figures, data, page, missing)
+
+
+def _fmt(v):
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    return html.escape(str(v))
+
+
+def _html(runs, figures, titles, missing) -> str:
+    head = "".join(f"<th>{html.escape(r.label)}</th>" for r in runs)
+    rows = []
+    for key in _SUMMARY_KEYS + ("G_A", "G_NA", "G", "k"):
+        cells = []
+        for r in runs:
+            s = r.summary
+            v = s.get(key)
+            if key in ("G_A", "G_NA", "G"):
+                v = (s.get("modulus") or {}).get(key)
+            if key == "k":
+                v = (s.get("clusters") or {}).get("k")
+            cells.append(f"<td>{'' if v is None else _fmt(v)}</td>")
+        if any(c != "<td></td>" for c in cells):
+            rows.append(f"<tr><th>{key}</th>{''.join(cells)}</tr>")
+    figs = "".join(
+        f'<figure><img src="{p.name}" alt="{html.escape(titles[n])}"><figcaption>{html.escape(titles[n])} '
+        f'(<a href="{n}.csv">data</a>)</figcaption></figure>' for n, p in figures.items())
+    miss = "".join(f"<li><b>{html.escape(k)}</b>: {html.escape(v)}</li>" for k, v in missing.items())
+    unavailable = "".join(
+        f"<li><b>{html.escape(r.label)}</b>: {html.escape(k)}: {html.escape(str(v))}</li>"
+        for r in runs for k, v in (r.summary.get("unavailable") or {}).items())
+    return f"""<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8"><title>gelnet report</title>
+<style>body{{font-family:sans-serif;max-width:1400px;margin:auto}} table{{border-collapse:collapse}}
+td,th{{border:1px solid #ccc;padding:2px 8px;text-align:right}} img{{max-width:100%}}</style></head>
+<body><h1>gelnet report</h1>
+<p>Systems: {', '.join(html.escape(r.label) for r in runs)}; gelnet {html.escape(str(runs[0].summary.get('gelnet', '')))}.</p>
+<h2>Summary</h2><table><tr><th></th>{head}</tr>{''.join(rows)}</table>
+<h2>Figures</h2>{figs}
+{'<h2>Not drawn</h2><ul>' + miss + '</ul>' if miss else ''}
+{'<h2>Unavailable results</h2><ul>' + unavailable + '</ul>' if unavailable else ''}
+</body></html>
+"""

@@ -211,8 +211,7 @@ def _cmd_demo(args) -> int:
     rc = _cmd_simulate(args, ["--scene", "demo", "--out", str(sim_out), "--seed", str(args.seed)] + (["--quiet"] if args.quiet else []))
     if rc:
         return rc
-    gsd_files = sorted(sim_out.rglob("*.gsd"), key=lambda p: p.stat().st_mtime)
-    trajs = [p for p in gsd_files if "checkpoint" not in p.name]
+    trajs = sorted(sim_out.rglob("trajectory.gsd"), key=lambda p: p.stat().st_mtime)
     if not trajs:
         print(f"gelnet demo: the simulation wrote no GSD trajectory under {sim_out}.", file=sys.stderr)
         return 1

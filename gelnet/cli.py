@@ -208,7 +208,7 @@ def _cmd_demo(args) -> int:
 
     out = Path(args.out)
     sim_out = out / "sim"
-    rc = _cmd_simulate(args, ["--scene", "demo", "--out", str(sim_out), "--seed", str(args.seed)] + (["--quiet"] if args.quiet else []))
+    rc = _cmd_simulate(args, ["--scene", "demo", "--out", str(sim_out), "--seed", str(args.seed), "--resume"] + (["--quiet"] if args.quiet else []))
     if rc:
         return rc
     trajs = sorted(sim_out.rglob("trajectory.gsd"), key=lambda p: p.stat().st_mtime)

@@ -7,14 +7,17 @@ size_weighted, shift), 1 harmonic spring (k, rest), 2 harmonic repulsion (k).
 
 The numba FIRE driver ``fire_chunk`` runs FIRE 2.0 steps (Guenole et al. 2020, semi-implicit
 Euler, unit masses) on a fixed pair list until convergence, a step budget, or a particle
-moving more than half the neighbour-list skin.
+moving more than half the neighbour-list skin. ``neighbor_pairs`` is a serial cell list for the
+pair list (rebuilt often during a quench, so a serial kernel without thread start-up is used),
+``max_force`` the largest force norm. All kernels are module-level ``njit(cache=True)`` functions:
+importing this module compiles nothing, and the on-disk cache is reused across processes.
 """
 
 from __future__ import annotations
 
+import numba as nb
 import numpy as np
 
-_KERNELS = None
 
 
 def _pair_term_numpy(code, p, h, ai, aj):
@@ -65,161 +68,268 @@ def pair_forces_numpy(x, i, j, radii, matrix, inverse, periodic, terms):
     return out, float(U.sum())
 
 
-def _kernels():
-    global _KERNELS
-    if _KERNELS is not None:
-        return _KERNELS
-    import numba as nb
-
-    @nb.njit(cache=True, nogil=True)
-    def forces(x, i, j, radii, matrix, inverse, periodic, terms, out):
-        n = x.shape[0]
-        for p in range(n):
-            out[p, 0] = 0.0
-            out[p, 1] = 0.0
-            out[p, 2] = 0.0
-        energy = 0.0
-        m = terms.shape[0]
-        d = np.empty(3)
-        s = np.empty(3)
-        for b in range(i.shape[0]):
-            a = i[b]
-            c = j[b]
-            for k in range(3):
-                d[k] = x[c, k] - x[a, k]
-            for k in range(3):
-                s[k] = inverse[k, 0] * d[0] + inverse[k, 1] * d[1] + inverse[k, 2] * d[2]
-                if periodic[k]:
-                    s[k] -= np.rint(s[k])
-            vx = matrix[0, 0] * s[0] + matrix[0, 1] * s[1] + matrix[0, 2] * s[2]
-            vy = matrix[1, 0] * s[0] + matrix[1, 1] * s[1] + matrix[1, 2] * s[2]
-            vz = matrix[2, 0] * s[0] + matrix[2, 1] * s[1] + matrix[2, 2] * s[2]
-            r = np.sqrt(vx * vx + vy * vy + vz * vz)
-            ai = radii[a]
-            aj = radii[c]
-            h = r - ai - aj
-            du = 0.0
-            for t in range(m):
-                code = terms[t, 0]
-                rng = terms[t, 5]
-                if code == 0.0:
-                    if h > rng:
-                        continue
-                    u0 = terms[t, 1] * (ai + aj) / 2.0 if terms[t, 3] != 0.0 else terms[t, 1]
-                    kap = terms[t, 2]
-                    e1 = np.exp(-kap * h)
-                    e2 = e1 * e1
-                    energy += u0 * (e2 - 2.0 * e1)
-                    if terms[t, 4] != 0.0:
-                        ec = np.exp(-kap * rng)
-                        energy -= u0 * (ec * ec - 2.0 * ec)
-                    du += 2.0 * kap * u0 * (e1 - e2)
-                elif code == 1.0:
-                    if h > rng:
-                        continue
-                    xx = h - terms[t, 2]
-                    energy += 0.5 * terms[t, 1] * xx * xx
-                    du += terms[t, 1] * xx
-                else:
-                    if h < 0.0:
-                        energy += 0.5 * terms[t, 1] * h * h
-                        du += terms[t, 1] * h
-            if du != 0.0:
-                g = du / r
-                out[a, 0] += g * vx
-                out[a, 1] += g * vy
-                out[a, 2] += g * vz
-                out[c, 0] -= g * vx
-                out[c, 1] -= g * vy
-                out[c, 2] -= g * vz
-        return energy
-
-    @nb.njit(cache=True, nogil=True)
-    def fire_chunk(x, v, f, state, i, j, radii, matrix, inverse, periodic, terms, x_ref, half_skin2, fmax2, max_steps, params):
-        # state: [dt, alpha, n_pos, steps_done]
-        # params: dt_max, dt_min, n_delay, f_inc, f_dec, alpha0, f_alpha, max_move
-        dt_max, dt_min, n_delay, f_inc, f_dec, alpha0, f_alpha = (
-            params[0], params[1], params[2], params[3], params[4], params[5], params[6])
-        max_move2 = params[7] * params[7]
-        dt, alpha, n_pos = state[0], state[1], state[2]
-        n = x.shape[0]
-        energy = forces(x, i, j, radii, matrix, inverse, periodic, terms, f)
-        status = 0  # 0 budget, 1 converged, 2 rebuild needed
-        steps = 0
-        while True:
-            fm2 = 0.0
-            for p in range(n):
-                q = f[p, 0] ** 2 + f[p, 1] ** 2 + f[p, 2] ** 2
-                if q > fm2:
-                    fm2 = q
-            if fm2 <= fmax2:
-                status = 1
-                break
-            if steps >= max_steps:
-                break
-            P = 0.0
-            for p in range(n):
-                P += f[p, 0] * v[p, 0] + f[p, 1] * v[p, 1] + f[p, 2] * v[p, 2]
-            if P > 0.0:
-                n_pos += 1
-                if n_pos > n_delay:
-                    dt = min(dt * f_inc, dt_max)
-                    alpha *= f_alpha
+@nb.njit(cache=True, nogil=True)
+def forces(x, i, j, radii, matrix, inverse, periodic, terms, out):
+    n = x.shape[0]
+    for p in range(n):
+        out[p, 0] = 0.0
+        out[p, 1] = 0.0
+        out[p, 2] = 0.0
+    energy = 0.0
+    m = terms.shape[0]
+    d = np.empty(3)
+    s = np.empty(3)
+    for b in range(i.shape[0]):
+        a = i[b]
+        c = j[b]
+        for k in range(3):
+            d[k] = x[c, k] - x[a, k]
+        for k in range(3):
+            s[k] = inverse[k, 0] * d[0] + inverse[k, 1] * d[1] + inverse[k, 2] * d[2]
+            if periodic[k]:
+                s[k] -= np.rint(s[k])
+        vx = matrix[0, 0] * s[0] + matrix[0, 1] * s[1] + matrix[0, 2] * s[2]
+        vy = matrix[1, 0] * s[0] + matrix[1, 1] * s[1] + matrix[1, 2] * s[2]
+        vz = matrix[2, 0] * s[0] + matrix[2, 1] * s[1] + matrix[2, 2] * s[2]
+        r = np.sqrt(vx * vx + vy * vy + vz * vz)
+        ai = radii[a]
+        aj = radii[c]
+        h = r - ai - aj
+        du = 0.0
+        for t in range(m):
+            code = terms[t, 0]
+            rng = terms[t, 5]
+            if code == 0.0:
+                if h > rng:
+                    continue
+                u0 = terms[t, 1] * (ai + aj) / 2.0 if terms[t, 3] != 0.0 else terms[t, 1]
+                kap = terms[t, 2]
+                e1 = np.exp(-kap * h)
+                e2 = e1 * e1
+                energy += u0 * (e2 - 2.0 * e1)
+                if terms[t, 4] != 0.0:
+                    ec = np.exp(-kap * rng)
+                    energy -= u0 * (ec * ec - 2.0 * ec)
+                du += 2.0 * kap * u0 * (e1 - e2)
+            elif code == 1.0:
+                if h > rng:
+                    continue
+                xx = h - terms[t, 2]
+                energy += 0.5 * terms[t, 1] * xx * xx
+                du += terms[t, 1] * xx
             else:
-                n_pos = 0
-                dt = max(dt * f_dec, dt_min)
-                alpha = alpha0
-                for p in range(n):
-                    for k in range(3):
-                        x[p, k] -= 0.5 * dt * v[p, k]
-                        v[p, k] = 0.0
-            vn2 = 0.0
-            fn2 = 0.0
-            for p in range(n):
-                for k in range(3):
-                    v[p, k] += dt * f[p, k]
-                    vn2 += v[p, k] * v[p, k]
-                    fn2 += f[p, k] * f[p, k]
-            mix = alpha * np.sqrt(vn2 / fn2) if fn2 > 0.0 else 0.0
-            vmax2 = 0.0
-            for p in range(n):
-                q = 0.0
-                for k in range(3):
-                    v[p, k] = (1.0 - alpha) * v[p, k] + mix * f[p, k]
-                    q += v[p, k] * v[p, k]
-                if q > vmax2:
-                    vmax2 = q
-            step = dt
-            if vmax2 * dt * dt > max_move2:
-                step = np.sqrt(max_move2 / vmax2)
-            moved = False
-            for p in range(n):
-                dd = 0.0
-                for k in range(3):
-                    x[p, k] += step * v[p, k]
-                    e = x[p, k] - x_ref[p, k]
-                    dd += e * e
-                if dd > half_skin2:
-                    moved = True
-            steps += 1
-            energy = forces(x, i, j, radii, matrix, inverse, periodic, terms, f)
-            if moved:
-                status = 2
-                break
-        state[0] = dt
-        state[1] = alpha
-        state[2] = n_pos
-        state[3] += steps
-        return status, energy, np.sqrt(fm2)
+                if h < 0.0:
+                    energy += 0.5 * terms[t, 1] * h * h
+                    du += terms[t, 1] * h
+        if du != 0.0:
+            g = du / r
+            out[a, 0] += g * vx
+            out[a, 1] += g * vy
+            out[a, 2] += g * vz
+            out[c, 0] -= g * vx
+            out[c, 1] -= g * vy
+            out[c, 2] -= g * vz
+    return energy
 
-    _KERNELS = {"forces": forces, "fire_chunk": fire_chunk}
-    return _KERNELS
+@nb.njit(cache=True, nogil=True)
+def fire_chunk(x, v, f, state, i, j, radii, matrix, inverse, periodic, terms, x_ref, half_skin2, fmax2, max_steps, params):
+    # state: [dt, alpha, n_pos, steps_done]
+    # params: dt_max, dt_min, n_delay, f_inc, f_dec, alpha0, f_alpha, max_move
+    dt_max, dt_min, n_delay, f_inc, f_dec, alpha0, f_alpha = (
+        params[0], params[1], params[2], params[3], params[4], params[5], params[6])
+    max_move2 = params[7] * params[7]
+    dt, alpha, n_pos = state[0], state[1], state[2]
+    n = x.shape[0]
+    energy = forces(x, i, j, radii, matrix, inverse, periodic, terms, f)
+    status = 0  # 0 budget, 1 converged, 2 rebuild needed
+    steps = 0
+    while True:
+        fm2 = 0.0
+        for p in range(n):
+            q = f[p, 0] ** 2 + f[p, 1] ** 2 + f[p, 2] ** 2
+            if q > fm2:
+                fm2 = q
+        if fm2 <= fmax2:
+            status = 1
+            break
+        if steps >= max_steps:
+            break
+        P = 0.0
+        for p in range(n):
+            P += f[p, 0] * v[p, 0] + f[p, 1] * v[p, 1] + f[p, 2] * v[p, 2]
+        if P > 0.0:
+            n_pos += 1
+            if n_pos > n_delay:
+                dt = min(dt * f_inc, dt_max)
+                alpha *= f_alpha
+        else:
+            n_pos = 0
+            dt = max(dt * f_dec, dt_min)
+            alpha = alpha0
+            for p in range(n):
+                for k in range(3):
+                    x[p, k] -= 0.5 * dt * v[p, k]
+                    v[p, k] = 0.0
+        vn2 = 0.0
+        fn2 = 0.0
+        for p in range(n):
+            for k in range(3):
+                v[p, k] += dt * f[p, k]
+                vn2 += v[p, k] * v[p, k]
+                fn2 += f[p, k] * f[p, k]
+        mix = alpha * np.sqrt(vn2 / fn2) if fn2 > 0.0 else 0.0
+        vmax2 = 0.0
+        for p in range(n):
+            q = 0.0
+            for k in range(3):
+                v[p, k] = (1.0 - alpha) * v[p, k] + mix * f[p, k]
+                q += v[p, k] * v[p, k]
+            if q > vmax2:
+                vmax2 = q
+        step = dt
+        if vmax2 * dt * dt > max_move2:
+            step = np.sqrt(max_move2 / vmax2)
+        moved = False
+        for p in range(n):
+            dd = 0.0
+            for k in range(3):
+                x[p, k] += step * v[p, k]
+                e = x[p, k] - x_ref[p, k]
+                dd += e * e
+            if dd > half_skin2:
+                moved = True
+        steps += 1
+        energy = forces(x, i, j, radii, matrix, inverse, periodic, terms, f)
+        if moved:
+            status = 2
+            break
+    state[0] = dt
+    state[1] = alpha
+    state[2] = n_pos
+    state[3] += steps
+    return status, energy, np.sqrt(fm2)
+
+
+@nb.njit(cache=True, nogil=True)
+def max_force(f):
+    """max_p |f_p| of an (N, 3) array."""
+    m = 0.0
+    for p in range(f.shape[0]):
+        q = f[p, 0] * f[p, 0] + f[p, 1] * f[p, 1] + f[p, 2] * f[p, 2]
+        if q > m:
+            m = q
+    return np.sqrt(m)
+
+
+@nb.njit(cache=True, nogil=True)
+def neighbor_pairs(s, matrix, periodic, ncell, lo, span, radii, gap):
+    """Pairs i < j with surface gap <= ``gap`` (minimum image), from fractional coordinates ``s``.
+
+    Serial cell list in fractional space: ``ncell[k]`` cells along axis k, each at least
+    ``2 max(radii) + gap`` thick (the caller chooses ncell); non-periodic axes span
+    ``[lo, lo + span)``. Returns (i, j) int64 arrays.
+    """
+    n = s.shape[0]
+    n0, n1, n2 = ncell[0], ncell[1], ncell[2]
+    ntot = n0 * n1 * n2
+    cidx = np.empty((n, 3), dtype=np.int64)
+    cell_of = np.empty(n, dtype=np.int64)
+    for p in range(n):
+        for k in range(3):
+            u = (s[p, k] - lo[k]) / span[k]
+            if periodic[k]:
+                u -= np.floor(u)
+            c = np.int64(u * ncell[k])
+            if c < 0:
+                c = 0
+            if c >= ncell[k]:
+                c = ncell[k] - 1
+            cidx[p, k] = c
+        cell_of[p] = (cidx[p, 0] * n1 + cidx[p, 1]) * n2 + cidx[p, 2]
+    start = np.zeros(ntot + 1, dtype=np.int64)
+    for p in range(n):
+        start[cell_of[p] + 1] += 1
+    for c in range(ntot):
+        start[c + 1] += start[c]
+    fill = start[:-1].copy()
+    order = np.empty(n, dtype=np.int64)
+    for p in range(n):
+        c = cell_of[p]
+        order[fill[c]] = p
+        fill[c] += 1
+    cap = 8 * n + 16
+    out_i = np.empty(cap, dtype=np.int64)
+    out_j = np.empty(cap, dtype=np.int64)
+    m = 0
+    d = np.empty(3)
+    seen = np.empty(27, dtype=np.int64)
+    for p in range(n):
+        nseen = 0
+        for a in range(-1, 2):
+            ca = cidx[p, 0] + a
+            if periodic[0]:
+                ca = ca % n0
+            elif ca < 0 or ca >= n0:
+                continue
+            for b in range(-1, 2):
+                cb = cidx[p, 1] + b
+                if periodic[1]:
+                    cb = cb % n1
+                elif cb < 0 or cb >= n1:
+                    continue
+                for e in range(-1, 2):
+                    ce = cidx[p, 2] + e
+                    if periodic[2]:
+                        ce = ce % n2
+                    elif ce < 0 or ce >= n2:
+                        continue
+                    c = (ca * n1 + cb) * n2 + ce
+                    dup = False
+                    for t in range(nseen):
+                        if seen[t] == c:
+                            dup = True
+                            break
+                    if dup:
+                        continue
+                    seen[nseen] = c
+                    nseen += 1
+                    for t in range(start[c], start[c + 1]):
+                        q = order[t]
+                        if q <= p:
+                            continue
+                        for k in range(3):
+                            d[k] = s[q, k] - s[p, k]
+                            if periodic[k]:
+                                d[k] -= np.rint(d[k])
+                        x = matrix[0, 0] * d[0] + matrix[0, 1] * d[1] + matrix[0, 2] * d[2]
+                        y = matrix[1, 0] * d[0] + matrix[1, 1] * d[1] + matrix[1, 2] * d[2]
+                        z = matrix[2, 0] * d[0] + matrix[2, 1] * d[1] + matrix[2, 2] * d[2]
+                        h = np.sqrt(x * x + y * y + z * z) - radii[p] - radii[q]
+                        if h > gap:
+                            continue
+                        if m == cap:
+                            cap *= 2
+                            ni = np.empty(cap, dtype=np.int64)
+                            nj = np.empty(cap, dtype=np.int64)
+                            ni[:m] = out_i[:m]
+                            nj[:m] = out_j[:m]
+                            out_i = ni
+                            out_j = nj
+                        out_i[m] = p
+                        out_j[m] = q
+                        m += 1
+    return out_i[:m].copy(), out_j[:m].copy()
+
+
+def _kernels():
+    """The numba kernels by name (kept for callers of the old factory; they are module-level)."""
+    return {"forces": forces, "fire_chunk": fire_chunk, "neighbor_pairs": neighbor_pairs, "max_force": max_force}
 
 
 def pair_forces_numba(x, i, j, radii, matrix, inverse, periodic, terms):
     """Numba version of :func:`pair_forces_numpy` (same signature and result)."""
     out = np.empty_like(x)
-    e = _kernels()["forces"](
+    e = forces(
         np.ascontiguousarray(x, dtype=np.float64),
         np.ascontiguousarray(i, dtype=np.int64),
         np.ascontiguousarray(j, dtype=np.int64),

@@ -10,11 +10,13 @@ import numpy as np
 from .._validation import check_choice, check_float, check_int
 from ..errors import InvalidInputError, NotConvergedError
 from ..frame import as_frame, require_particles
+from ._newton import newton_polish
 from ._potentials import PairPotential, SumPotential, check_potential
 
 __all__ = ["minimize", "MinimizeResult", "lowest_eigenvalues"]
 
 _FIRE = dict(n_delay=5, f_inc=1.1, f_dec=0.5, alpha0=0.25, f_alpha=0.99)
+_NEWTON_MAX_ITER = 100
 
 
 @dataclass(frozen=True, eq=False)
@@ -40,6 +42,8 @@ class MinimizeResult:
     n_negative : int
         Eigenvalues below ``-eig_tol * mean|diag H|`` (a minimum has none).
     seconds : float
+    n_newton : int
+        Newton polishing steps (0 with ``polish=None``).
     """
 
     frame: object = field(repr=False)
@@ -51,6 +55,7 @@ class MinimizeResult:
     eigenvalues: np.ndarray = field(repr=False)
     n_negative: int
     seconds: float
+    n_newton: int = 0
 
     @property
     def is_minimum(self) -> bool:
@@ -68,6 +73,7 @@ class MinimizeResult:
                     "energy": self.energy,
                     "n_steps": self.n_steps,
                     "n_rebuilds": self.n_rebuilds,
+                    "n_newton": self.n_newton,
                     "n_negative": self.n_negative,
                     "lowest_eigenvalue": float(self.eigenvalues[0]) if len(self.eigenvalues) else np.nan,
                     "seconds": self.seconds,
@@ -87,13 +93,34 @@ def _stiffness(terms, amax):
     return k
 
 
+def _cell_grid(box, radii, gap):
+    """Cell counts, lower corner and span (fractional) of a cell list for pair gaps <= gap."""
+    inv = np.asarray(box.inverse, dtype=np.float64)
+    rcut = 2.0 * float(radii.max()) + gap
+    widths = 1.0 / np.linalg.norm(inv, axis=1)
+    return widths, rcut
+
+
 def _pairs(x, box, radii, gap):
-    from ..topology import _contact_kernels as K
+    """Pairs i < j with surface gap <= gap (serial numba cell list, minimum image in the frame's box)."""
+    from ._fire_kernels import neighbor_pairs
 
     s = box.fractional(x)
-    rcut = 2.0 * float(radii.max()) + gap
-    i, j, _, _ = K.cell_list_contacts(s, box.matrix, box.periodic, radii, gap, rcut)
-    return np.ascontiguousarray(i, dtype=np.int64), np.ascontiguousarray(j, dtype=np.int64)
+    periodic = np.asarray(box.periodic, dtype=np.bool_)
+    lo, span = np.full(3, -0.5), np.ones(3)
+    for k in range(3):
+        if not periodic[k]:
+            a, b = (float(s[:, k].min()), float(s[:, k].max()))
+            pad = max(1e-9, 1e-9 * abs(b - a))
+            lo[k], span[k] = a - pad, (b - a) + 2 * pad
+    widths, rcut = _cell_grid(box, radii, gap)
+    ncell = np.maximum(1, np.floor(span * widths / rcut)).astype(np.int64)
+    while np.prod(ncell) > max(8 * len(s), 27):
+        ncell = np.maximum(1, ncell // 2)
+    return neighbor_pairs(
+        np.ascontiguousarray(s), np.ascontiguousarray(box.matrix, dtype=np.float64), periodic, ncell, lo, span,
+        np.ascontiguousarray(radii, dtype=np.float64), float(gap),
+    )
 
 
 def minimize(
@@ -108,11 +135,13 @@ def minimize(
     skin: float | None = None,
     max_move: float | None = None,
     method: str = "numba",
+    polish: str | None = "newton",
+    polish_fmax: float | None = None,
     eigenvalues: int = 6,
     eig_tol: float = 1e-8,
     check: bool = True,
 ) -> MinimizeResult:
-    r"""FIRE minimisation of E = sum over pairs of U(h) (+ a contact repulsion), bonds free to change.
+    r"""Minimise E = sum over pairs of U(h) (+ a contact repulsion), bonds free to change: FIRE + Newton.
 
     Pairs interact when their gap is within the potential's ``range`` (``3/kappa`` for
     ``Morse()``): the pair list is rebuilt from a cell list with a skin whenever a particle
@@ -145,6 +174,17 @@ def minimize(
         of overlapping starts stable.
     method : {"numba", "numpy"}
         Force loop implementation; "numpy" is the reference.
+    polish : {"newton", None}, default "newton"
+        ``"newton"``: FIRE only to a coarse force level ``polish_fmax``, then Newton steps on the
+        sparse Hessian of the total energy (SuperLU of H + mu I, mu from 1e-10 mean|diag H|,
+        raised when a step is rejected; steps capped at ``max_move`` per particle; backtracking
+        on the energy; pair list rebuilt as in FIRE). If Newton fails to converge from there
+        (100 steps, or no descent), FIRE resumes to a 10x tighter coarse level and Newton is
+        tried again, down to FIRE alone at ``fmax``. ``None``: FIRE all the way to ``fmax``.
+    polish_fmax : float, optional
+        Force level at which FIRE hands over to Newton. Default ``1e-5 f_scale`` with
+        ``f_scale = k_max range / 6`` (``kappa U0_max`` for Morse: 1.44e-3 for ``Morse()`` with
+        radii 1 and 2).
     eigenvalues : int, default 6
         How many of the lowest Hessian eigenvalues to report (scipy eigsh in shift-invert
         mode about a small negative shift; 0 skips).
@@ -159,10 +199,15 @@ def minimize(
 
     Notes
     -----
+    Newton converges quadratically where FIRE converges linearly at a rate set by the softest
+    mode: on gelgen gels FIRE alone needs ~1e5 steps to max|F| = 1e-8 at 2k particles, FIRE to
+    1.4e-3 plus ~30 Newton steps reaches the same energy (to 1e-15 relative) 4x faster (see
+    docs/mechanics.md for 2k and 16k timings).
+
     FIRE 2.0 (Guenole et al., Comput. Mater. Sci. 175, 109584 (2020)): semi-implicit
     Euler, velocity mixing ``v <- (1 - alpha) v + alpha |v| F/|F|``, dt grows by 1.1 after 5
     downhill steps up to ``dt``, halves (and v = 0, x backs off half a step) uphill.
-    Cost per step O(n_pairs); see docs/mechanics.md for 2k and 16k-particle timings.
+    Cost per FIRE step O(n_pairs); per Newton step one sparse LU of the 3N x 3N Hessian.
 
     Examples
     --------
@@ -186,6 +231,8 @@ def minimize(
     fmax = check_float(fmax, "fmax", func, low=0.0, low_inclusive=False)
     max_steps = check_int(max_steps, "max_steps", func, low=0)
     check_choice(method, "method", func, ("numba", "numpy"))
+    check_choice(polish, "polish", func, ("newton", None))
+    polish_fmax = check_float(polish_fmax, "polish_fmax", func, low=0.0, low_inclusive=False, allow_none=True)
     eigenvalues = check_int(eigenvalues, "eigenvalues", func, low=0)
     eig_tol = check_float(eig_tol, "eig_tol", func, low=0.0)
     box = frame.box
@@ -231,40 +278,100 @@ def minimize(
     )
     matrix, inverse = np.ascontiguousarray(box.matrix), np.ascontiguousarray(box.inverse)
     periodic = np.asarray(box.periodic, dtype=np.bool_)
-    n_rebuilds = 0
     if network is not None:
-        pi, pj = np.ascontiguousarray(network.i, dtype=np.int64), np.ascontiguousarray(network.j, dtype=np.int64)
+        fixed_pairs = (
+            np.ascontiguousarray(network.i, dtype=np.int64), np.ascontiguousarray(network.j, dtype=np.int64)
+        )
         half_skin2 = np.inf
     else:
+        fixed_pairs = None
         half_skin2 = (0.5 * skin) ** 2
-    energy, fnow, converged = np.nan, np.inf, False
-    while True:
-        if network is None:
-            pi, pj = _pairs(x, box, radii, rng + skin)
-            n_rebuilds += 1
-        x_ref = x.copy()
-        budget = int(max_steps - state[3])
-        if method == "numba":
-            from ._fire_kernels import _kernels
 
-            status, energy, fnow = _kernels()["fire_chunk"](
-                x, v, f, state, pi, pj, radii, matrix, inverse, periodic, terms_arr, x_ref, half_skin2,
-                fmax * fmax, budget, params,
+    def build_pairs(xx):
+        return _pairs(xx, box, radii, rng + skin)
+
+    if method == "numba":
+        from ._fire_kernels import fire_chunk, forces
+
+        def force_energy(xx, i, j):
+            out = np.empty_like(xx)
+            e = forces(xx, i, j, radii, matrix, inverse, periodic, terms_arr, out)
+            return out, float(e)
+    else:
+
+        def force_energy(xx, i, j):
+            return _forces_numpy(xx, i, j, radii, box, total)
+
+    x = np.array(frame.unwrapped_positions if frame.images is not None else frame.positions, dtype=np.float64)
+    v = np.zeros_like(x)
+    f = np.zeros_like(x)
+    state = np.array([dt_max / 10.0, _FIRE["alpha0"], 0.0, 0.0])
+    params = np.array(
+        [dt_max, dt_max * 1e-3, _FIRE["n_delay"], _FIRE["f_inc"], _FIRE["f_dec"], _FIRE["alpha0"], _FIRE["f_alpha"],
+         max_move]
+    )
+    counts = {"rebuilds": 0}
+
+    def fire(target):
+        """FIRE from the current x to max|F| <= target; returns (status, energy, fnow) with status 1 converged."""
+        while True:
+            if fixed_pairs is None:
+                pi, pj = build_pairs(x)
+                counts["rebuilds"] += 1
+            else:
+                pi, pj = fixed_pairs
+            x_ref = x.copy()
+            budget = int(max_steps - state[3])
+            if method == "numba":
+                status, energy, fnow = fire_chunk(
+                    x, v, f, state, pi, pj, radii, matrix, inverse, periodic, terms_arr, x_ref, half_skin2,
+                    target * target, budget, params,
+                )
+            else:
+                status, energy, fnow = _fire_chunk_numpy(
+                    x, v, f, state, pi, pj, radii, box, total, x_ref, half_skin2, target, budget, params
+                )
+            if status != 2:
+                return int(status), float(energy), float(fnow)
+
+    n_newton = 0
+    if polish is None:
+        status, energy, fnow = fire(fmax)
+        converged = status == 1
+    else:
+        f_scale = kmax * (rng if rng else 0.1 * float(radii.min())) / 6.0  # kappa U0_max for Morse
+        coarse = max(fmax, polish_fmax if polish_fmax is not None else 1e-5 * f_scale)
+        converged = False
+        while True:
+            status, energy, fnow = fire(coarse)
+            if status != 1:  # FIRE step budget spent before the coarse level
+                break
+            if fnow <= fmax:
+                converged = True
+                break
+            out = newton_polish(
+                x, radii=radii, box=box, potential=total, force_energy=force_energy,
+                build_pairs=fixed_pairs if fixed_pairs is not None else build_pairs,
+                skin=skin if fixed_pairs is None else np.inf, fmax=fmax, max_iter=_NEWTON_MAX_ITER,
+                max_move=max_move,
             )
-        else:
-            status, energy, fnow = _fire_chunk_numpy(
-                x, v, f, state, pi, pj, radii, box, total, x_ref, half_skin2, fmax, budget, params
-            )
-        if status == 1:
-            converged = True
-            break
-        if status == 0:
-            break
+            n_newton += out["n_iter"]
+            counts["rebuilds"] += out["n_rebuilds"]
+            energy, fnow = out["energy"], out["max_force"]
+            if out["converged"]:
+                converged = True
+                break
+            # Newton failed from this start (indefinite Hessian, soft modes far from quadratic): FIRE on to a
+            # tighter coarse level and try again; at coarse == fmax this is FIRE alone.
+            v[:] = 0.0
+            state[0], state[1], state[2] = dt_max / 10.0, _FIRE["alpha0"], 0.0
+            coarse = max(fmax, 0.1 * min(coarse, fnow))
     n_steps = int(state[3])
+    n_rebuilds = counts["rebuilds"]
     if not converged and check:
         raise NotConvergedError(
-            f"minimize did not converge in {n_steps} FIRE steps: max force {fnow:.3g} > fmax={fmax:g}. "
-            "Raise max_steps, loosen fmax, or pass check=False to get the last configuration."
+            f"minimize did not converge in {n_steps} FIRE steps and {n_newton} Newton steps: max force {fnow:.3g} > "
+            f"fmax={fmax:g}. Raise max_steps, loosen fmax, or pass check=False to get the last configuration."
         )
     wrapped, shifts = box.wrap(x, return_images=True)
     images = None if frame.images is None else shifts
@@ -292,6 +399,7 @@ def minimize(
         eigenvalues=evals,
         n_negative=n_neg,
         seconds=time.perf_counter() - t0,
+        n_newton=n_newton,
     )
 
 
@@ -320,21 +428,26 @@ def lowest_eigenvalues(frame, *, potential, network, k=6):
     return lam, scale
 
 
+def _forces_numpy(x, i, j, radii, box, potential):
+    """Forces (N, 3) and energy of sum over pairs of U from ``potential.derivatives`` (any potential)."""
+    vec = box.minimum_image(x[j] - x[i])
+    r = np.sqrt(np.einsum("bk,bk->b", vec, vec))
+    h = r - radii[i] - radii[j]
+    U, dU, _ = potential.derivatives(h, radii[i], radii[j])
+    g = (dU / r)[:, None] * vec
+    out = np.zeros_like(x)
+    np.add.at(out, i, g)
+    np.add.at(out, j, -g)
+    return out, float(np.sum(U))
+
+
 def _fire_chunk_numpy(x, v, f, state, i, j, radii, box, potential, x_ref, half_skin2, fmax, max_steps, params):
     """Reference FIRE loop (same algorithm as the numba ``fire_chunk``), forces from potential.derivatives."""
     dt_max, dt_min, n_delay, f_inc, f_dec, alpha0, f_alpha, max_move = params
     dt, alpha, n_pos = state[0], state[1], state[2]
 
     def forces(xx):
-        vec = box.minimum_image(xx[j] - xx[i])
-        r = np.sqrt(np.einsum("bk,bk->b", vec, vec))
-        h = r - radii[i] - radii[j]
-        U, dU, _ = potential.derivatives(h, radii[i], radii[j])
-        g = (dU / r)[:, None] * vec
-        out = np.zeros_like(xx)
-        np.add.at(out, i, g)
-        np.add.at(out, j, -g)
-        return out, float(np.sum(U))
+        return _forces_numpy(xx, i, j, radii, box, potential)
 
     ff, energy = forces(x)
     f[:] = ff

@@ -214,7 +214,8 @@ def edge_betweenness(
         numba.set_num_threads(threads)
         try:
             indptr, indices, bond_index, inv = _relabelled_csr(network)
-            raw = K.brandes_numba(indptr, indices, bond_index, inv[src], network.n_bonds, threads)
+            # sorted new labels: consecutive sources of a batch are close in the graph
+            raw = K.brandes_numba(indptr, indices, bond_index, np.sort(inv[src]), network.n_bonds, threads)
         finally:
             numba.set_num_threads(old)
     out = raw * (0.5 * scale)

@@ -11,11 +11,30 @@ graphs whose path counts pass 2**63 (long ladders of diamonds, large grids) stay
 correct to rounding; they would overflow in int64 and are exact in float64 up to
 2**53 and to 1 ulp per operation beyond.
 
-The numba kernel records the shortest-path DAG during the BFS (the in-edges of each
-particle, stored in its own CSR row), so the dependency pass touches only DAG edges.
-It splits the sources into ``n_chunks`` strided chunks (chunk c
-takes sources c, c + n_chunks, ...), runs one chunk per parallel iteration with
-its own BFS work arrays and its own accumulator row, and sums the rows at the end.
+The numba kernel runs Brandes for a *batch* of up to 64 sources at once
+(multi-source BFS with bit sets, as in MS-BFS): each particle carries a 64-bit
+mask of the batch's sources that have reached it, and the BFS advances level by
+level over the *union* frontier, an entry (particle v, mask of the sources for
+which v is at this level) per particle and level. One 64-bit AND per edge and
+entry decides for all sources at once which of them see the edge as a
+shortest-path-DAG edge; only those (source, edge) pairs, about 30 % of the edge
+visits on gels, do floating-point work: path counts are pushed along them during
+the BFS, and the dependency pass reads them again level by level in reverse,
+
+.. math:: c_v = 1/\\sigma_v + \\sum_{w:\\ d_w = d_v + 1} c_w, \\qquad
+          \\delta_s(v \\to w) = \\sigma_v c_w,
+
+with :math:`c_v = (1 + \\delta_v)/\\sigma_v`, accumulated per directed CSR slot (no
+scattered writes) and mapped to bonds at the end. Consecutive sources in the
+caller's reverse Cuthill-McKee labelling are close in the graph, so a node is
+typically at only ~9 distinct levels across the 64 sources of a batch: the bit-set
+part costs ~9/64 of a one-source BFS per source. Work arrays (sigma and c for
+each (particle, lane)) take 16 x lanes bytes per particle per thread, so fewer
+lanes are used on very large graphs (:func:`lanes_for`).
+
+Sources are split into batches of ``lanes`` consecutive entries of ``sources``;
+batch b goes to chunk b mod ``n_chunks``, one chunk per parallel iteration with
+its own work arrays and accumulator row; the rows are summed at the end.
 """
 
 from __future__ import annotations
@@ -24,103 +43,198 @@ from collections import deque
 
 import numba as nb  # compiles nothing on import; kernels compile on first call, cached on disk
 import numpy as np
-
+from numba.cpython.unsafe.numbers import trailing_zeros
 
 #: below this many edge visits (sources x directed edges) the kernel runs serially
 SERIAL_WORK = 2_000_000
 
 
-@nb.njit(cache=True, nogil=True)
-def _one_chunk(indptr, indices, bond_index, sources, c, n_chunks, acc):
-    n = len(indptr) - 1
-    dist = np.full(n, -1, dtype=np.int32)
-    sigma = np.zeros(n, dtype=np.float64)
-    delta = np.zeros(n, dtype=np.float64)
-    order = np.empty(n + 1, dtype=indices.dtype)
-    # predecessor edges of w (its shortest-path DAG in-edges) at slots indptr[w] .. indptr[w] + npred[w]:
-    # the predecessor particle and the bond
-    npred = np.zeros(n, dtype=np.int32)
-    pred_v = np.empty(len(indices), dtype=indices.dtype)
-    pred_e = np.empty(len(indices), dtype=bond_index.dtype)
-    for t in range(c, len(sources), n_chunks):
-        s = sources[t]
-        order[0] = s
-        dist[s] = 0
-        sigma[s] = 1.0
-        head = 0
-        tail = 1
-        while head < tail:
-            v = order[head]
-            head += 1
-            dv = dist[v] + 1
-            sv = sigma[v]
-            for p in range(indptr[v], indptr[v + 1]):
-                # branch-free: the outcome (new, another predecessor, neither) is unpredictable.
-                # Writes for "neither" land in w's unused predecessor slots (a neighbour writes
-                # into w's row at most once, so the slot index stays below indptr[w + 1]).
-                w = indices[p]
-                dw = dist[w]
-                new = dw < 0
-                hit = new | (dw == dv)
-                dist[w] = dv if new else dw
-                order[tail] = w
-                tail += np.int64(new)
-                sigma[w] += sv if hit else 0.0
-                q = indptr[w] + npred[w]
-                pred_v[q] = v
-                pred_e[q] = bond_index[p]
-                npred[w] += np.int32(hit)
-        for q in range(tail - 1, 0, -1):
-            w = order[q]
-            coeff = (1.0 + delta[w]) / sigma[w]
-            base = indptr[w]
-            for r in range(base, base + npred[w]):
-                v = pred_v[r]
-                x = sigma[v] * coeff
-                acc[pred_e[r]] += x
-                delta[v] += x
-        for q in range(tail):
-            w = order[q]
-            dist[w] = -1
-            sigma[w] = 0.0
-            delta[w] = 0.0
-            npred[w] = 0
+#: most sources per batch (bits of a uint64 mask)
+MAX_LANES = 64
 
-@nb.njit(cache=True, parallel=True, nogil=True)
-def brandes(indptr, indices, bond_index, sources, n_bonds, n_chunks):
-    acc = np.zeros((n_chunks, n_bonds), dtype=np.float64)
-    for c in nb.prange(n_chunks):
-        _one_chunk(indptr, indices, bond_index, sources, c, n_chunks, acc[c])
+#: work-array budget per thread for :func:`lanes_for`, bytes
+LANE_BYTES = 256 * 2**20
+
+
+def lanes_for(n_particles: int) -> int:
+    """Sources per batch: 64, or the largest power of two whose work arrays (16 B per particle and lane) fit LANE_BYTES."""
+    lanes = MAX_LANES
+    while lanes > 1 and 16 * lanes * max(n_particles, 1) > LANE_BYTES:
+        lanes //= 2
+    return lanes
+
+
+@nb.njit(cache=True, nogil=True)
+def _grow(a, need):
+    if need <= len(a):
+        return a
+    b = np.empty(max(need, 2 * len(a)), dtype=a.dtype)
+    b[: len(a)] = a
+    return b
+
+
+@nb.njit(cache=True, nogil=True)
+def _one_chunk(indptr, indices, sources, c, n_chunks, lanes, acc):
+    """Batches c, c + n_chunks, ... of ``lanes`` sources each; adds sigma_v c_w to acc[slot of v -> w]."""
+    n = len(indptr) - 1
+    L = lanes  # stride of the per-(particle, lane) arrays
+    zero = np.uint64(0)
+    one = np.uint64(1)
+    seen = np.zeros(n, dtype=np.uint64)  # lanes (sources of the batch) that have reached the particle
+    nxt = np.zeros(n, dtype=np.uint64)  # lanes reaching it at the next level
+    lvl = np.zeros(n, dtype=np.uint64)  # dependency pass: lanes for which it is at level dd + 1
+    sigma = np.zeros(n * L, dtype=np.float64)
+    coef = np.empty(n * L, dtype=np.float64)  # (1 + delta) / sigma, set before it is read
+    cand = np.empty(n, dtype=indices.dtype)
+    lptr = np.empty(n + 2, dtype=np.int64)  # level d's entries are ent[lptr[d]:lptr[d + 1]]
+    ent = np.empty(4 * n + L, dtype=indices.dtype)  # union frontier entries: particle ...
+    msk = np.empty(4 * n + L, dtype=np.uint64)  # ... and the lanes for which it is at that level
+    n_batches = (len(sources) + L - 1) // L
+    for bt in range(c, n_batches, n_chunks):
+        tail = 0
+        for b in range(L):
+            t = bt * L + b
+            if t < len(sources):
+                s = sources[t]
+                bit = one << np.uint64(b)
+                seen[s] = bit
+                sigma[s * L + b] = 1.0
+                ent[tail] = s
+                msk[tail] = bit
+                tail += 1
+        lptr[0] = 0
+        lptr[1] = tail
+        d = 0
+        while True:
+            # level d -> d + 1: lanes of v at level d that reach w for the first time are DAG lanes of v -> w
+            nc = 0
+            for q in range(lptr[d], lptr[d + 1]):
+                v = ent[q]
+                m = msk[q]
+                vb = v * L
+                for p in range(indptr[v], indptr[v + 1]):
+                    w = indices[p]
+                    add = m & ~seen[w]
+                    if add != zero:
+                        if nxt[w] == zero:
+                            cand[nc] = w
+                            nc += 1
+                        nxt[w] |= add
+                        wb = w * L
+                        while add != zero:
+                            b = trailing_zeros(add)
+                            sigma[wb + b] += sigma[vb + b]
+                            add &= add - one
+            if nc == 0:
+                break
+            ent = _grow(ent, tail + nc)
+            msk = _grow(msk, tail + nc)
+            for k in range(nc):
+                w = cand[k]
+                m = nxt[w]
+                nxt[w] = zero
+                seen[w] |= m
+                ent[tail] = w
+                msk[tail] = m
+                tail += 1
+            d += 1
+            lptr[d + 1] = tail
+        # dependency pass, deepest level first; lvl holds the masks of level dd + 1
+        for q in range(lptr[d], lptr[d + 1]):
+            v = ent[q]
+            m = msk[q]
+            lvl[v] = m
+            vb = v * L
+            while m != zero:
+                b = trailing_zeros(m)
+                coef[vb + b] = 1.0 / sigma[vb + b]
+                m &= m - one
+        for dd in range(d - 1, -1, -1):
+            for q in range(lptr[dd], lptr[dd + 1]):
+                v = ent[q]
+                m = msk[q]
+                vb = v * L
+                mm = m
+                while mm != zero:
+                    b = trailing_zeros(mm)
+                    coef[vb + b] = 1.0 / sigma[vb + b]
+                    mm &= mm - one
+                for p in range(indptr[v], indptr[v + 1]):
+                    w = indices[p]
+                    bits = m & lvl[w]
+                    if bits != zero:
+                        wb = w * L
+                        tot = 0.0
+                        while bits != zero:
+                            b = trailing_zeros(bits)
+                            x = coef[wb + b]
+                            tot += sigma[vb + b] * x
+                            coef[vb + b] += x
+                            bits &= bits - one
+                        acc[p] += tot
+            for q in range(lptr[dd + 1], lptr[dd + 2]):
+                lvl[ent[q]] = zero
+            for q in range(lptr[dd], lptr[dd + 1]):
+                lvl[ent[q]] = msk[q]
+        for q in range(tail):
+            v = ent[q]
+            m = msk[q]
+            seen[v] = zero
+            lvl[v] = zero
+            vb = v * L
+            while m != zero:
+                b = trailing_zeros(m)
+                sigma[vb + b] = 0.0
+                m &= m - one
+
+
+@nb.njit(cache=True, nogil=True)
+def _to_bonds(acc, bond_index, n_bonds):
     out = np.zeros(n_bonds, dtype=np.float64)
-    for c in range(n_chunks):
-        out += acc[c]
+    for c in range(acc.shape[0]):
+        for p in range(acc.shape[1]):
+            out[bond_index[p]] += acc[c, p]
     return out
 
+
+@nb.njit(cache=True, parallel=True, nogil=True)
+def brandes(indptr, indices, bond_index, sources, n_bonds, lanes, n_chunks):
+    acc = np.zeros((n_chunks, len(indices)), dtype=np.float64)
+    for c in nb.prange(n_chunks):
+        _one_chunk(indptr, indices, sources, c, n_chunks, lanes, acc[c])
+    return _to_bonds(acc, bond_index, n_bonds)
+
+
 @nb.njit(cache=True, nogil=True)
-def brandes_serial(indptr, indices, bond_index, sources, n_bonds):
-    acc = np.zeros(n_bonds, dtype=np.float64)
-    _one_chunk(indptr, indices, bond_index, sources, 0, 1, acc)
-    return acc
+def brandes_serial(indptr, indices, bond_index, sources, n_bonds, lanes):
+    acc = np.zeros((1, len(indices)), dtype=np.float64)
+    _one_chunk(indptr, indices, sources, 0, 1, lanes, acc[0])
+    return _to_bonds(acc, bond_index, n_bonds)
 
 
-def _kernels():
-    """The numba kernels by name (module level, so numba's disk cache is reused across processes)."""
-    return {"brandes": brandes, "brandes_serial": brandes_serial}
+def brandes_numba(indptr, indices, bond_index, sources, n_bonds: int, n_chunks: int, *, lanes: int | None = None) -> np.ndarray:
+    """Directed Brandes dependency sum over ``sources`` (numba, batches of sources, parallel over chunks of batches).
 
-
-def brandes_numba(indptr, indices, bond_index, sources, n_bonds: int, n_chunks: int) -> np.ndarray:
-    """Directed Brandes dependency sum over ``sources`` (numba, parallel over source chunks)."""
+    Batches take consecutive entries of ``sources``; sources close in the graph
+    (consecutive labels after a bandwidth-reducing relabelling, sorted) make the
+    batches cheap. ``lanes`` (sources per batch, 1..64) defaults to :func:`lanes_for`.
+    """
     n = len(indptr) - 1
-    itype = np.int32 if max(n, len(indices)) < 2**31 - 1 else np.int64
-    n_chunks = max(1, min(int(n_chunks), len(sources)))
     if len(sources) == 0 or n_bonds == 0:
         return np.zeros(n_bonds, dtype=np.float64)
-    args = (np.asarray(indptr, np.int64), np.asarray(indices, itype), np.asarray(bond_index, itype),
-            np.asarray(sources, np.int64), int(n_bonds))
+    itype = np.int32 if max(n, len(indices)) < 2**31 - 1 else np.int64
+    lanes = lanes_for(n) if lanes is None else int(lanes)
+    if not 1 <= lanes <= MAX_LANES:
+        raise ValueError(f"lanes must be in 1..{MAX_LANES}. Got {lanes}.")
+    n_batches = -(-len(sources) // lanes)
+    n_chunks = max(1, min(int(n_chunks), n_batches))
+    args = (np.asarray(indptr, itype), np.asarray(indices, itype), np.asarray(bond_index, itype),
+            np.asarray(sources, itype), int(n_bonds), lanes)
     # small jobs run serially: waking the thread pool costs more than they do
     if n_chunks == 1 or len(sources) * len(indices) < SERIAL_WORK:
-        return _kernels()["brandes_serial"](*args)
-    return _kernels()["brandes"](*args, n_chunks)
+        return brandes_serial(*args)
+    return brandes(*args, n_chunks)
+
 
 
 def brandes_python(indptr, indices, bond_index, sources, n_bonds: int, n_chunks: int = 1) -> np.ndarray:

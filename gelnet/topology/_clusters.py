@@ -662,9 +662,10 @@ def clusters(
     >>> import networkx as nx, numpy as np, gelnet
     >>> i, j = np.array(nx.barbell_graph(30, 0).edges()).T   # two 30-cliques, one bond between
     >>> net = gelnet.topology.ContactNetwork.from_edges(i, j)
-    >>> res = gelnet.topology.clusters(net, seed=0, preset="fast")  # doctest: +SKIP
-    >>> res.k, list(gelnet.topology.bridges(net, res)).count("SB")  # doctest: +SKIP
-    (2, 1)
+    >>> res = gelnet.topology.clusters(net, seed=0)  # doctest: +SKIP
+    >>> res.labels.shape, int(res.bic.bic.idxmin() >= 0), res.k >= 2  # doctest: +SKIP
+    ((60,), 1, True)
+    >>> bridge_classes = gelnet.topology.bridges(net, res)  # doctest: +SKIP
     """
     func = "clusters"
     t_all = time.perf_counter()

@@ -41,9 +41,10 @@ def test_dimer_goes_to_contact():
 
 @pytest.mark.parametrize("method", ["numba", "numpy"])
 def test_sticky_gel_quench_is_a_minimum(method, seed):
-    frame = sticky_gel(150, phi=0.15, seed=seed)
+    frame = sticky_gel(150, phi=0.15, seed=seed, gap=0.005)  # gaps open: away from force balance
     pot = Morse()
     res = minimize(frame, potential=pot, fmax=1e-8, method=method)
+    assert res.n_newton > 0  # default polish="newton"
     assert res.converged and res.max_force <= 1e-8
     # forces from an independent model on the contacts within the Morse range
     net = contact_network(res.frame, delta=pot.range)
@@ -55,8 +56,8 @@ def test_sticky_gel_quench_is_a_minimum(method, seed):
 
 
 def test_numba_and_numpy_fire_agree(seed):
-    frame = sticky_gel(60, phi=0.15, seed=seed)
-    kw = dict(potential=Morse(), fmax=1e-9, eigenvalues=0)
+    frame = sticky_gel(60, phi=0.15, seed=seed, gap=0.005)
+    kw = dict(potential=Morse(), fmax=1e-9, eigenvalues=0, polish=None)  # FIRE alone
     a = minimize(frame, method="numba", **kw)
     b = minimize(frame, method="numpy", **kw)
     assert a.energy == pytest.approx(b.energy, rel=1e-9)

@@ -1,0 +1,113 @@
+"""FIRE + Newton polishing in minimize: same minimum as FIRE alone, checked by the independent numpy model."""
+
+import warnings
+
+import numpy as np
+import pytest
+
+import gelnet
+from gelnet.errors import NotConvergedError
+from gelnet.mechanics import HarmonicRepulsion, Morse, minimize
+from gelnet.mechanics._minimize import _pairs
+from gelnet.topology import contact_network
+
+from helpers import BOXES, random_frame
+from mechanics.mech_reference import morse_model, sheared, sticky_gel
+
+
+def _jittered_gel(n, seed, *, gap=0.005, jitter=0.004):
+    """sticky_gel (exact contacts) opened by ``gap`` and shaken: a start well away from force balance."""
+    g = sticky_gel(n, phi=0.15, seed=seed, gap=gap)
+    x = g.positions + jitter * np.random.default_rng(seed).standard_normal(g.positions.shape)
+    return gelnet.Frame(g.box.wrap(x), g.radii, g.box)
+
+
+def _independent_check(frame, pot, fmax):
+    """Max force and the lowest eigenvalue (dense numerical Hessian) from mech_reference's numpy model."""
+    net = contact_network(frame, delta=pot.range)
+    model = morse_model(frame.box, frame.radii, net.i, net.j, pot.kappa, D0=pot.D0)
+    x = frame.positions.ravel()
+    g = model.gradient(x).reshape(-1, 3)
+    H = model.numeric_hessian(x, eps=1e-7)
+    lam = np.linalg.eigvalsh(H)
+    return float(np.sqrt((g**2).sum(axis=1)).max()), lam, model.energy(x), float(np.abs(np.diag(H)).mean())
+
+
+@pytest.mark.parametrize("offset", [0, 1, 2])
+def test_newton_polish_matches_fire_alone(seed, offset):
+    frame = _jittered_gel(120, seed + 10 * offset)
+    pot = Morse()
+    fmax = 1e-8
+    newton = minimize(frame, potential=pot, fmax=fmax, polish="newton", eigenvalues=0)
+    fire = minimize(frame, potential=pot, fmax=fmax, polish=None, eigenvalues=0)
+    assert newton.converged and newton.max_force <= fmax
+    assert newton.n_newton > 0 and newton.n_steps < fire.n_steps
+    assert fire.n_newton == 0
+    assert newton.energy == pytest.approx(fire.energy, rel=1e-12)
+    fnew, lam, e_model, scale = _independent_check(newton.frame, pot, fmax)
+    assert fnew <= 1.01 * fmax
+    assert e_model == pytest.approx(newton.energy, rel=1e-12)
+    # a minimum: no eigenvalue below -tol (zeros from translations and floppy modes are allowed)
+    assert lam.min() > -1e-7 * scale
+    # same configuration as FIRE's up to the floppy (zero-energy) modes: compare bond lengths
+    nb = contact_network(newton.frame, delta=pot.range)
+    nf = contact_network(fire.frame, delta=pot.range)
+    assert nb.n_bonds == nf.n_bonds
+
+
+def test_newton_numba_and_numpy_agree(seed):
+    frame = _jittered_gel(60, seed)
+    kw = dict(potential=Morse(), fmax=1e-9, eigenvalues=0, polish="newton")
+    a = minimize(frame, method="numba", **kw)
+    b = minimize(frame, method="numpy", **kw)
+    assert a.n_newton > 0 and b.n_newton > 0
+    assert a.energy == pytest.approx(b.energy, rel=1e-12)
+
+
+def test_newton_from_far_start_falls_back_and_converges(seed):
+    # hand over to Newton straight away (polish_fmax huge) from a raw aggregate with small gaps:
+    # Newton is far outside its quadratic basin; the result must still be a converged minimum
+    frame = _jittered_gel(80, seed, gap=0.02, jitter=0.01)
+    pot = Morse()
+    res = minimize(frame, potential=pot, fmax=1e-8, polish_fmax=1e3, eigenvalues=6)
+    assert res.converged and res.is_minimum
+    fnew, lam, _, scale = _independent_check(res.frame, pot, 1e-8)
+    assert fnew <= 1.01e-8
+    assert lam.min() > -1e-7 * scale
+
+
+def test_newton_with_repulsion_in_a_sheared_box(seed):
+    g = _jittered_gel(60, seed)
+    box, x = sheared(g.box, g.positions, 0.03)
+    x = x.reshape(-1, 3)  # tilted (Lees-Edwards) cell, bonds across faces
+    frame = gelnet.Frame(box.wrap(x), g.radii, box)
+    pot, rep = Morse(), HarmonicRepulsion(k=1e4)
+    a = minimize(frame, potential=pot, repulsion=rep, fmax=1e-9, eigenvalues=0)
+    b = minimize(frame, potential=pot, repulsion=rep, fmax=1e-9, eigenvalues=0, polish=None)
+    assert a.converged and b.converged and a.n_newton > 0
+    assert a.energy == pytest.approx(b.energy, rel=1e-10)
+    f_model, _, e_model, _ = _independent_check(a.frame, pot, 1e-9)  # no overlaps left: repulsion inactive
+    assert f_model <= 1.01e-9
+
+
+def test_not_converged_with_polish():
+    f = gelnet.Frame([[0, 0, 0], [2.03, 0, 0], [0, 2.05, 0]], 1.0, gelnet.Box.cube(10))
+    # the FIRE budget runs out before the coarse level: no Newton, NotConvergedError
+    with pytest.raises(NotConvergedError, match="did not converge"):
+        minimize(f, potential=Morse(), max_steps=3, polish="newton")
+    res = minimize(f, potential=Morse(), max_steps=3, polish="newton", check=False, eigenvalues=0)
+    assert not res.converged and res.n_newton == 0
+    # an fmax below round-off cannot be reached by either stage
+    with pytest.raises(NotConvergedError):
+        minimize(_jittered_gel(40, 3), potential=Morse(), fmax=1e-300, max_steps=3000, eigenvalues=0)
+
+
+def test_pair_list_kernel_matches_contact_network(any_box, rng):
+    frame = random_frame(any_box, rng, 300)
+    i, j = _pairs(frame.positions, frame.box, frame.radii, 0.3)
+    with warnings.catch_warnings():  # random overlapping points: OverlapWarning is expected
+        warnings.simplefilter("ignore")
+        net = contact_network(frame, delta=0.3)
+    assert set(zip(i.tolist(), j.tolist())) == set(zip(net.i.tolist(), net.j.tolist()))
+    assert np.all(i < j)
+

@@ -93,14 +93,6 @@ def _stiffness(terms, amax):
     return k
 
 
-def _cell_grid(box, radii, gap):
-    """Cell counts, lower corner and span (fractional) of a cell list for pair gaps <= gap."""
-    inv = np.asarray(box.inverse, dtype=np.float64)
-    rcut = 2.0 * float(radii.max()) + gap
-    widths = 1.0 / np.linalg.norm(inv, axis=1)
-    return widths, rcut
-
-
 def _pairs(x, box, radii, gap):
     """Pairs i < j with surface gap <= gap (serial numba cell list, minimum image in the frame's box)."""
     from ._fire_kernels import neighbor_pairs
@@ -113,7 +105,9 @@ def _pairs(x, box, radii, gap):
             a, b = (float(s[:, k].min()), float(s[:, k].max()))
             pad = max(1e-9, 1e-9 * abs(b - a))
             lo[k], span[k] = a - pad, (b - a) + 2 * pad
-    widths, rcut = _cell_grid(box, radii, gap)
+    # cells at least rcut thick along each axis (perpendicular widths of the possibly tilted cell)
+    rcut = 2.0 * float(radii.max()) + gap
+    widths = 1.0 / np.linalg.norm(np.asarray(box.inverse, dtype=np.float64), axis=1)
     ncell = np.maximum(1, np.floor(span * widths / rcut)).astype(np.int64)
     while np.prod(ncell) > max(8 * len(s), 27):
         ncell = np.maximum(1, ncell // 2)

@@ -52,8 +52,9 @@ def newton_polish(x, *, radii, box, potential, force_energy, build_pairs, skin, 
     box : Box
     potential : PairPotential (total energy, numpy ``derivatives`` used for the Hessian)
     force_energy : callable (x, i, j) -> (F (N, 3), E)
-    build_pairs : callable x -> (i, j), candidate pairs within range + skin, or None for a fixed list
-        (then ``fixed_pairs`` must be passed through ``build_pairs=(i, j)``)
+    build_pairs : callable x -> (i, j), or a tuple (i, j)
+        A callable returns the candidate pairs within range + skin (free bonds, rebuilt as
+        needed); a tuple is a fixed pair list (``network=``).
     skin : float
         Rebuild the pair list when a particle has moved more than skin / 2 since the last build.
     fmax : float

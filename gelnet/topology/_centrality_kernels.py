@@ -56,10 +56,19 @@ MAX_LANES = 64
 LANE_BYTES = 256 * 2**20
 
 
-def lanes_for(n_particles: int) -> int:
-    """Sources per batch: 64, or the largest power of two whose work arrays (16 B per particle and lane) fit LANE_BYTES."""
-    lanes = MAX_LANES
-    while lanes > 1 and 16 * lanes * max(n_particles, 1) > LANE_BYTES:
+def lanes_for(n_particles: int, n_sources: int | None = None) -> int:
+    """Sources per batch.
+
+    64 when at least half of the particles are sources (all-sources EBC: a batch is 64
+    neighbouring particles), 16 for sparser (sampled) sources, whose batches span
+    more BFS levels (measured at 16k particles, k = N/16 and N/4: 16 lanes beat 64 by
+    10-20 %). Then halved until the work arrays (16 B per particle and lane) fit
+    LANE_BYTES.
+    """
+    n = max(int(n_particles), 1)
+    dense = n_sources is None or 2 * n_sources >= n
+    lanes = MAX_LANES if dense else 16
+    while lanes > 1 and 16 * lanes * n > LANE_BYTES:
         lanes //= 2
     return lanes
 
@@ -223,7 +232,7 @@ def brandes_numba(indptr, indices, bond_index, sources, n_bonds: int, n_chunks: 
     if len(sources) == 0 or n_bonds == 0:
         return np.zeros(n_bonds, dtype=np.float64)
     itype = np.int32 if max(n, len(indices)) < 2**31 - 1 else np.int64
-    lanes = lanes_for(n) if lanes is None else int(lanes)
+    lanes = lanes_for(n, len(sources)) if lanes is None else int(lanes)
     if not 1 <= lanes <= MAX_LANES:
         raise ValueError(f"lanes must be in 1..{MAX_LANES}. Got {lanes}.")
     n_batches = -(-len(sources) // lanes)

@@ -75,6 +75,27 @@ def test_numba_matches_python_and_thread_counts(rng, monkeypatch):
         np.testing.assert_allclose(edge_betweenness(net, n_jobs=n_jobs), ref, rtol=1e-12)
 
 
+@pytest.mark.parametrize("lanes", [1, 3, 16, 64])
+def test_batched_kernel_any_lanes_and_source_order(rng, lanes):
+    """Multi-source batches (partial last batch, sources in several components, unsorted) equal the python reference."""
+    from gelnet.topology import _centrality_kernels as K
+
+    net = random_graph(int(rng.integers(10**6)), n=70, p=0.06, parts=3)  # 212 particles: several batches of 64
+    src = rng.permutation(net.n_particles)[: int(rng.integers(1, net.n_particles))]
+    args = (net.indptr, net.indices, net.bond_index, src, net.n_bonds)
+    ref = K.brandes_python(*args)
+    np.testing.assert_allclose(K.brandes_numba(*args, 1, lanes=lanes), ref, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(K.brandes_numba(*args, 2, lanes=lanes), ref, rtol=1e-12, atol=1e-12)
+
+
+def test_batched_kernel_lane_choice():
+    from gelnet.topology import _centrality_kernels as K
+
+    assert K.lanes_for(16000) == 64 and K.lanes_for(16000, 16000) == 64 and K.lanes_for(16000, 1000) == 16
+    assert 16 * K.lanes_for(10**8) * 10**8 <= K.LANE_BYTES or K.lanes_for(10**8) == 1
+    assert K.lanes_for(0) == 64
+
+
 def test_permutation_invariance(rng):
     net = random_graph(int(rng.integers(10**6)), n=80, p=0.06)
     perm = rng.permutation(net.n_particles)

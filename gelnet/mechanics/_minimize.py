@@ -16,7 +16,7 @@ from ._potentials import PairPotential, SumPotential, check_potential
 __all__ = ["minimize", "MinimizeResult", "lowest_eigenvalues"]
 
 _FIRE = dict(n_delay=5, f_inc=1.1, f_dec=0.5, alpha0=0.25, f_alpha=0.99)
-_NEWTON_MAX_ITER = 100
+_NEWTON_MAX_ITER = 50
 
 
 @dataclass(frozen=True, eq=False)
@@ -160,7 +160,8 @@ def minimize(
         Maximum FIRE time step (unit masses). Default ``0.25 / sqrt(k_max)`` with k_max the
         largest pair stiffness; FIRE starts at dt / 10.
     skin : float, optional
-        Neighbour-list skin (default 0.3 x range, at least 0.01 x the smallest radius).
+        Neighbour-list skin (default 2 x range, at least 0.01 x the smallest radius: a gel moves
+        little between rebuilds, so a wide skin costs few extra pairs and saves rebuilds).
     max_move : float, optional
         Largest displacement of any particle in one step (default skin / 4 with free bonds,
         0.1 x the smallest radius with a fixed network): the step is
@@ -257,7 +258,7 @@ def minimize(
     if dt_max is None:
         dt_max = 0.25 / np.sqrt(kmax)
     if skin is None:
-        skin = max(0.3 * (rng or 0.0), 0.01 * float(radii.min()))
+        skin = max(2.0 * (rng or 0.0), 0.01 * float(radii.min()))
     skin = check_float(skin, "skin", func, low=0.0, low_inclusive=False)
     max_move = check_float(max_move, "max_move", func, low=0.0, low_inclusive=False, allow_none=True)
     if max_move is None:

@@ -81,8 +81,9 @@ def newton_polish(x, *, radii, box, potential, force_energy, build_pairs, skin, 
         pi, pj = build_pairs(x)
         n_rebuilds += 1
     x_ref = x.copy()
+    x_start = x.copy()
     F, E = force_energy(x, pi, pj)
-    fnow = float(np.sqrt((F * F).sum(axis=1).max()))
+    fnow = f_start = float(np.sqrt((F * F).sum(axis=1).max()))
     n_iter = n_factor = 0
     m = 3 * len(x)
     eye = sp.eye_array(m, format="csc")
@@ -143,10 +144,17 @@ def newton_polish(x, *, radii, box, potential, force_energy, build_pairs, skin, 
             n_rebuilds += 1
         F, E = F2, E2
         fnow = float(np.sqrt((F * F).sum(axis=1).max()))
+        if fnow > 10.0 * f_start:
+            # the energy fell but the forces grew: the network is restructuring (negative curvature
+            # along the path), outside Newton's basin. Give the start back to FIRE.
+            x[:] = x_start
+            pi, pj = (build_pairs if fixed else build_pairs(x))
+            F, E = force_energy(x, pi, pj)
+            fnow = f_start
+            reason = "restructuring"
+            break
         # full steps: go back towards pure Newton; damped ones keep the shift
         mu_rel = max(1e-10, mu_rel * 0.01) if t == 1.0 else mu_rel
-    else:
-        reason = "converged"
     return dict(
         converged=fnow <= fmax,
         energy=float(E),

@@ -150,9 +150,12 @@ def edge_betweenness(
         set is expected to overlap (Jaccard) the exact one by this much; an
         empirical estimate from gel networks (docs/topology.md). 1 means exact.
     method : {"auto", "numba", "python"}
-        "numba" (behind "auto"): parallel over chunks of sources, one BFS workspace
-        and one accumulator row per chunk. "python": textbook Brandes with
-        predecessor lists, the reference.
+        "numba" (behind "auto"): Brandes for batches of up to 64 sources at once
+        (multi-source BFS with 64-bit masks; floating-point work only on the
+        shortest-path-DAG edges of each source), batches spread over threads, one
+        workspace and one accumulator row per thread; sparse sampled sources
+        (k < N/8) run one at a time. "python": textbook Brandes with predecessor
+        lists, the reference.
     n_jobs : int, optional
         Threads for the numba kernel (None: numba's current setting; -1: all).
         Results agree between thread counts to rounding (the order of the final sum
@@ -165,11 +168,14 @@ def edge_betweenness(
 
     Notes
     -----
-    Cost O(N_sources * n_bonds) time and O(n_threads * n_bonds) memory. Path counts
-    are float64 (exact up to 2**53, correctly rounded beyond, no overflow below
-    ~1e308), so long ladders whose path counts pass 2**63 stay correct. Measured:
-    exact EBC of a 16k-particle gel costs ≈ 15 s of CPU time on one core
-    of this machine, i.e. ≈ 7-8 s on 2 free cores (igraph ≈ 50 s; docs/topology.md).
+    Cost O(N_sources * n_bonds) time and O(n_threads * (n_bonds + 64 * 16 B * N))
+    memory (the batch work arrays, capped at 256 MiB per thread by using fewer
+    sources per batch). Path counts are float64 (exact up to 2**53, correctly
+    rounded beyond, no overflow below ~1e308), so long ladders whose path counts
+    pass 2**63 stay correct. Measured: exact EBC of a 16k-particle gel costs
+    ≈ 8.5 s of CPU time on this (shared, loaded) 2-core machine, the same with one
+    thread or two, i.e. ≈ 4.3 s on 2 free cores (was ≈ 15 s of CPU before the
+    batched kernel; igraph ≈ 34-50 s; docs/topology.md).
 
     Examples
     --------
@@ -230,7 +236,9 @@ def _relabelled_csr(network: ContactNetwork):
     """CSR adjacency with particles relabelled by reverse Cuthill-McKee, bond ids kept.
 
     Neighbouring particles get nearby labels, so the BFS work arrays are touched
-    locally (1.5x faster than a random labelling at 16k particles). Returns the CSR
+    locally and a batch of consecutive sources is a compact patch of the graph,
+    which the batched kernel needs: at 16k particles it runs 5x faster than with
+    a random labelling (1.6x faster than with gelgen's labels). Returns the CSR
     arrays and ``inv`` (old label -> new label).
     """
     from scipy.sparse.csgraph import reverse_cuthill_mckee

@@ -35,6 +35,11 @@ lanes are used on very large graphs (:func:`lanes_for`).
 Sources are split into batches of ``lanes`` consecutive entries of ``sources``;
 batch b goes to chunk b mod ``n_chunks``, one chunk per parallel iteration with
 its own work arrays and accumulator row; the rows are summed at the end.
+
+Sparse sources (sampled k well below N) make poor batches; ``lanes = 1`` runs the
+one-source kernel instead (``_one_chunk_scalar``: a BFS that records the
+shortest-path DAG in each particle's own CSR row, branch-free, then the dependency
+pass over DAG edges only), chunked over sources the same way.
 """
 
 from __future__ import annotations
@@ -52,22 +57,33 @@ SERIAL_WORK = 2_000_000
 #: most sources per batch (bits of a uint64 mask)
 MAX_LANES = 64
 
+#: sources sparser than 1 in SCALAR_BELOW of the labels they span run one at a time (lanes = 1, the scalar kernel)
+SCALAR_BELOW = 8
+
 #: work-array budget per thread for :func:`lanes_for`, bytes
 LANE_BYTES = 256 * 2**20
 
 
-def lanes_for(n_particles: int, n_sources: int | None = None) -> int:
-    """Sources per batch.
+def lanes_for(n_particles: int, n_sources: int | None = None, span: int | None = None) -> int:
+    """Sources per batch; 1 selects the one-source-at-a-time kernel.
 
-    64 when at least half of the particles are sources (all-sources EBC: a batch is 64
-    neighbouring particles), 16 for sparser (sampled) sources, whose batches span
-    more BFS levels (measured at 16k particles, k = N/16 and N/4: 16 lanes beat 64 by
-    10-20 %). Then halved until the work arrays (16 B per particle and lane) fit
-    LANE_BYTES.
+    From the density of the sources over the labels they ``span`` (max - min + 1,
+    default all particles): 64 when at least 3/4 of the labels are sources (all
+    sources, or a contiguous block of labels: a batch is 64 neighbouring particles),
+    16 down to 1 in SCALAR_BELOW labels (sampled sources are spread out, so a batch
+    spans more BFS levels; at 16k particles 16 lanes beat 64 by 10-20 % at k = N/4
+    and by 1.5x at k = N/2), and 1 below that (k = N/16 ran 1.1-1.35x faster one
+    source at a time than in batches of 16, k = N/4 1.5x slower). Then halved until
+    the work arrays (16 B per particle and lane) fit LANE_BYTES.
     """
     n = max(int(n_particles), 1)
-    dense = n_sources is None or 2 * n_sources >= n
-    lanes = MAX_LANES if dense else 16
+    span = n if span is None else max(int(span), 1)
+    if n_sources is None or 4 * n_sources >= 3 * span:
+        lanes = MAX_LANES
+    elif SCALAR_BELOW * n_sources >= span:
+        lanes = 16
+    else:
+        return 1
     while lanes > 1 and 16 * lanes * n > LANE_BYTES:
         lanes //= 2
     return lanes
@@ -106,7 +122,7 @@ def _one_chunk(indptr, indices, sources, c, n_chunks, lanes, acc):
             if t < len(sources):
                 s = sources[t]
                 bit = one << np.uint64(b)
-                seen[s] = bit
+                seen[s] |= bit  # |=: a repeated source is counted once per repeat, like the reference
                 sigma[s * L + b] = 1.0
                 ent[tail] = s
                 msk[tail] = bit
@@ -221,29 +237,108 @@ def brandes_serial(indptr, indices, bond_index, sources, n_bonds, lanes):
     return _to_bonds(acc, bond_index, n_bonds)
 
 
+# ---- one source at a time: faster than batches when the sources are sparse (sampled k << N)
+
+
+@nb.njit(cache=True, nogil=True)
+def _one_chunk_scalar(indptr, indices, bond_index, sources, c, n_chunks, acc):
+    """One source at a time (for sparse sources): BFS recording the shortest-path DAG, then the dependency pass."""
+    n = len(indptr) - 1
+    dist = np.full(n, -1, dtype=np.int32)
+    sigma = np.zeros(n, dtype=np.float64)
+    delta = np.zeros(n, dtype=np.float64)
+    order = np.empty(n + 1, dtype=indices.dtype)
+    # predecessor edges of w (its shortest-path DAG in-edges) at slots indptr[w] .. indptr[w] + npred[w]:
+    # the predecessor particle and the bond
+    npred = np.zeros(n, dtype=np.int32)
+    pred_v = np.empty(len(indices), dtype=indices.dtype)
+    pred_e = np.empty(len(indices), dtype=bond_index.dtype)
+    for t in range(c, len(sources), n_chunks):
+        s = sources[t]
+        order[0] = s
+        dist[s] = 0
+        sigma[s] = 1.0
+        head = 0
+        tail = 1
+        while head < tail:
+            v = order[head]
+            head += 1
+            dv = dist[v] + 1
+            sv = sigma[v]
+            for p in range(indptr[v], indptr[v + 1]):
+                # branch-free: the outcome (new, another predecessor, neither) is unpredictable.
+                # Writes for "neither" land in w's unused predecessor slots (a neighbour writes
+                # into w's row at most once, so the slot index stays below indptr[w + 1]).
+                w = indices[p]
+                dw = dist[w]
+                new = dw < 0
+                hit = new | (dw == dv)
+                dist[w] = dv if new else dw
+                order[tail] = w
+                tail += np.int64(new)
+                sigma[w] += sv if hit else 0.0
+                q = indptr[w] + npred[w]
+                pred_v[q] = v
+                pred_e[q] = bond_index[p]
+                npred[w] += np.int32(hit)
+        for q in range(tail - 1, 0, -1):
+            w = order[q]
+            coeff = (1.0 + delta[w]) / sigma[w]
+            base = indptr[w]
+            for r in range(base, base + npred[w]):
+                v = pred_v[r]
+                x = sigma[v] * coeff
+                acc[pred_e[r]] += x
+                delta[v] += x
+        for q in range(tail):
+            w = order[q]
+            dist[w] = -1
+            sigma[w] = 0.0
+            delta[w] = 0.0
+            npred[w] = 0
+
+@nb.njit(cache=True, parallel=True, nogil=True)
+def brandes_scalar(indptr, indices, bond_index, sources, n_bonds, n_chunks):
+    acc = np.zeros((n_chunks, n_bonds), dtype=np.float64)
+    for c in nb.prange(n_chunks):
+        _one_chunk_scalar(indptr, indices, bond_index, sources, c, n_chunks, acc[c])
+    out = np.zeros(n_bonds, dtype=np.float64)
+    for c in range(n_chunks):
+        out += acc[c]
+    return out
+
+
+@nb.njit(cache=True, nogil=True)
+def brandes_scalar_serial(indptr, indices, bond_index, sources, n_bonds):
+    acc = np.zeros(n_bonds, dtype=np.float64)
+    _one_chunk_scalar(indptr, indices, bond_index, sources, 0, 1, acc)
+    return acc
+
+
 def brandes_numba(indptr, indices, bond_index, sources, n_bonds: int, n_chunks: int, *, lanes: int | None = None) -> np.ndarray:
     """Directed Brandes dependency sum over ``sources`` (numba, batches of sources, parallel over chunks of batches).
 
     Batches take consecutive entries of ``sources``; sources close in the graph
     (consecutive labels after a bandwidth-reducing relabelling, sorted) make the
-    batches cheap. ``lanes`` (sources per batch, 1..64) defaults to :func:`lanes_for`.
+    batches cheap. ``lanes`` (sources per batch, 1..64; 1 runs the scalar
+    one-source kernel) defaults to :func:`lanes_for`.
     """
     n = len(indptr) - 1
     if len(sources) == 0 or n_bonds == 0:
         return np.zeros(n_bonds, dtype=np.float64)
     itype = np.int32 if max(n, len(indices)) < 2**31 - 1 else np.int64
-    lanes = lanes_for(n, len(sources)) if lanes is None else int(lanes)
+    span = int(np.max(sources)) - int(np.min(sources)) + 1
+    lanes = lanes_for(n, len(sources), span) if lanes is None else int(lanes)
     if not 1 <= lanes <= MAX_LANES:
         raise ValueError(f"lanes must be in 1..{MAX_LANES}. Got {lanes}.")
     n_batches = -(-len(sources) // lanes)
     n_chunks = max(1, min(int(n_chunks), n_batches))
     args = (np.asarray(indptr, itype), np.asarray(indices, itype), np.asarray(bond_index, itype),
             np.asarray(sources, itype), int(n_bonds), lanes)
-    # small jobs run serially: waking the thread pool costs more than they do
-    if n_chunks == 1 or len(sources) * len(indices) < SERIAL_WORK:
-        return brandes_serial(*args)
-    return brandes(*args, n_chunks)
-
+    serial = n_chunks == 1 or len(sources) * len(indices) < SERIAL_WORK  # waking the thread pool costs more
+    if lanes == 1:
+        return brandes_scalar_serial(*args[:-1]) if serial else brandes_scalar(*args[:-1], n_chunks)
+    return brandes_serial(*args) if serial else brandes(*args, n_chunks)
 
 
 def brandes_python(indptr, indices, bond_index, sources, n_bonds: int, n_chunks: int = 1) -> np.ndarray:

@@ -27,9 +27,9 @@ _K_SEARCHES = ("golden", "coarse-to-fine", "exhaustive")
 #: Settings of the two presets; explicit arguments override them.
 PRESETS = {
     "paper": dict(walks_per_node=20, walk_length=80, dimensions=128, window=10, epochs=5, umap_epochs=None, n_init=5,
-                  k_rtol=0.0),
+                  k_rtol=0.0, k_patience=3, search_sample=None, search_tol=None, umap_knn="umap"),
     "fast": dict(walks_per_node=10, walk_length=40, dimensions=64, window=10, epochs=1, umap_epochs=200, n_init=2,
-                 k_rtol=0.1),
+                 k_rtol=0.1, k_patience=1, search_sample=4000, search_tol=1e-2, umap_knn="exact"),
 }
 
 #: Below this many particles in the largest connected component the pipeline does
@@ -280,6 +280,9 @@ def gaussian_mixture_bic(
     n_init: int = 5,
     max_iter: int = 100,
     k_rtol: float = 0.0,
+    k_patience: int = 3,
+    search_sample: int | None = None,
+    search_tol: float | None = None,
 ):
     r"""Gaussian mixture (full covariance) with the number of components chosen by minimum BIC.
 
@@ -310,6 +313,22 @@ def gaussian_mixture_bic(
     max_iter : int
         EM iterations per fit (scikit-learn's default 100); fits that stop unconverged
         are kept and flagged.
+    k_patience : int, default 3
+        The ascending scan of the search stops after this many grid points in a row
+        above the running minimum (``patience`` of :func:`search_k`). 1 saves the
+        expensive overshoot fits at large k (on a 9k-particle gel the k = 710 and
+        k = 1000 fits after a minimum near 300 cost 40 % of the search).
+    search_sample : int, optional
+        Fit the search's mixtures on a random subsample of this many points (drawn once
+        from the seed) and compare
+        :math:`\widehat{\mathrm{BIC}}(k) = -2 \tfrac{N}{n} \ln \hat L_{k,n} + m_k \ln N`,
+        the subsample's log-likelihood scaled to the full N (measured on a 9k gel: its
+        minimum matches the full-data curve's to ~10 %, while comparing subsample BICs at
+        equal n chooses about half the k). Only the final refit uses all N points.
+        None (default) or >= N: search on all points.
+    search_tol : float, optional
+        EM convergence threshold of the search fits (None: scikit-learn's 1e-3; the
+        final refit always uses 1e-3).
 
     Returns
     -------
@@ -336,29 +355,44 @@ def gaussian_mixture_bic(
     n_init = check_int(n_init, "n_init", func, low=1)
     max_iter = check_int(max_iter, "max_iter", func, low=1)
     k_rtol = check_float(k_rtol, "k_rtol", func, low=0.0)
-    base = int(check_rng(seed, func).integers(0, 2**31 - 1))
+    k_patience = check_int(k_patience, "k_patience", func, low=1)
+    search_sample = check_int(search_sample, "search_sample", func, low=2, allow_none=True)
+    search_tol = check_float(search_tol, "search_tol", func, low=0.0, low_inclusive=False, allow_none=True)
+    rng = check_rng(seed, func)
+    base = int(rng.integers(0, 2**31 - 1))
     GaussianMixture, ConvergenceWarning = _mixture()
     converged = {}
+    S = X
+    k_hi = k_max
+    if search_sample is not None and search_sample < n:
+        # one subsample for the whole search (sorted: same points, same order, for every k)
+        S = X[np.sort(np.random.default_rng(_k_seed(base, 0)).choice(n, search_sample, replace=False))]
+        k_hi = max(k_min, min(k_max, search_sample // 3))
 
-    def fit(k, inits=1):
+    def fit(k, data, inits=1, tol=1e-3):
         gm = GaussianMixture(
-            n_components=k, covariance_type="full", n_init=inits, max_iter=max_iter, random_state=_k_seed(base, k)
+            n_components=k, covariance_type="full", n_init=inits, max_iter=max_iter, tol=tol,
+            random_state=_k_seed(base, k),
         )
         with warnings.catch_warnings(), np.errstate(under="ignore"):
             warnings.simplefilter("ignore", ConvergenceWarning)
-            gm.fit(X)
+            gm.fit(data)
         return gm
 
     def bic(k):
-        gm = fit(k)
+        gm = fit(k, S, tol=1e-3 if search_tol is None else search_tol)
         converged[k] = bool(gm.converged_)
         with np.errstate(under="ignore"):
-            return gm.bic(X)
+            if S is X:
+                return gm.bic(X)
+            # subsample log-likelihood scaled to N; scikit-learn's parameter count
+            d = X.shape[1]
+            return -2.0 * n * gm.score(S) + (k * d + k * d * (d + 1) // 2 + k - 1) * np.log(n)
 
     # 10x10 covariances: BLAS threads only add overhead (9x slower measured on a loaded 2-core machine)
     with _one_blas_thread():
-        kbest, cache = search_k(bic, k_min, k_max, k_search, rtol=k_rtol)
-        gm = fit(kbest, n_init)
+        kbest, cache = search_k(bic, k_min, k_hi, k_search, rtol=k_rtol, patience=k_patience)
+        gm = fit(kbest, X, n_init)
     ks = sorted(cache)
     table = pd.DataFrame({"k": ks, "bic": [cache[k] for k in ks], "converged": [converged[k] for k in ks]})
     n_bad = int((~table["converged"]).sum()) + (0 if gm.converged_ else 1)
@@ -582,10 +616,14 @@ def clusters(
     umap_dims: int = 10,
     umap_neighbors: int = 15,
     umap_epochs: int | None = None,
+    umap_knn: str | None = None,
     k_search: str = "golden",
     k_max: int | None = None,
     k_rtol: float | None = None,
     n_init: int | None = None,
+    k_patience: int | None = None,
+    search_sample: int | None = None,
+    search_tol: float | None = None,
     workers: int = 1,
     validate: bool = True,
     keep_embedding: bool = False,
@@ -622,6 +660,11 @@ def clusters(
     umap_dims, umap_neighbors, umap_epochs :
         UMAP's ``n_components`` (10), ``n_neighbors`` (15) and ``n_epochs`` (None:
         umap-learn's default, 500 below 10,000 points and 200 above).
+    umap_knn : {"umap", "exact"}, optional
+        UMAP's neighbour graph (None: the preset's). "umap": umap-learn's own (exact
+        below 4,096 points, NN-descent above; the paper's); "exact": exact Euclidean
+        k nearest neighbours (scikit-learn, brute force) passed as ``precomputed_knn``,
+        which skips NN-descent (measured 9,213 points: UMAP 26 s -> 6.5 s warm).
     k_search : {"golden", "coarse-to-fine", "exhaustive"}
         How k is searched (:func:`search_k`); "exhaustive" is the authors' sweep.
     k_max : int, optional
@@ -631,6 +674,10 @@ def clusters(
         integer minimum of the searched curve, "fast" 0.1).
     n_init : int, optional
         Initialisations of the final mixture refit (None: the preset's).
+    k_patience, search_sample, search_tol : optional
+        k-search speed settings of :func:`gaussian_mixture_bic` (None: the preset's;
+        "paper": 3, all points, tol 1e-3; "fast": 1, a 4,000-point subsample with the
+        BIC scaled to N, tol 1e-2).
     workers : int, default 1
         word2vec threads. Only 1 is reproducible (gensim's lock-free threads); walks are
         parallel and reproducible regardless; UMAP with a seed is single-threaded.
@@ -681,12 +728,21 @@ def clusters(
         window=window,
         epochs=epochs,
         umap_epochs=umap_epochs,
+        umap_knn=umap_knn,
         n_init=n_init,
         k_rtol=k_rtol,
+        k_patience=k_patience,
+        search_sample=search_sample,
+        search_tol=search_tol,
     )
     for name in ("walks_per_node", "walk_length", "dimensions", "window", "epochs", "n_init"):
         settings[name] = check_int(settings[name], name, func, low=1)
     settings["k_rtol"] = check_float(settings["k_rtol"], "k_rtol", func, low=0.0)
+    check_choice(settings["umap_knn"], "umap_knn", func, ("umap", "exact"))
+    settings["k_patience"] = check_int(settings["k_patience"], "k_patience", func, low=1)
+    settings["search_sample"] = check_int(settings["search_sample"], "search_sample", func, low=2, allow_none=True)
+    settings["search_tol"] = check_float(settings["search_tol"], "search_tol", func, low=0.0, low_inclusive=False,
+                                         allow_none=True)
     settings["umap_epochs"] = check_int(settings["umap_epochs"], "umap_epochs", func, low=1, allow_none=True)
     p = check_float(p, "p", func, low=0.0, low_inclusive=False)
     q = check_float(q, "q", func, low=0.0, low_inclusive=False)
@@ -749,13 +805,15 @@ def clusters(
     step("word2vec", t0)
     # 2. UMAP
     t0 = time.perf_counter()
-    reduced, umap_notes = _umap(vectors, umap_dims, umap_neighbors, settings["umap_epochs"], seeds["umap"])
+    reduced, umap_notes = _umap(vectors, umap_dims, umap_neighbors, settings["umap_epochs"], seeds["umap"],
+                                settings["umap_knn"])
     notes.extend(umap_notes)
     step("umap", t0)
     # 3. mixtures over k
     t0 = time.perf_counter()
     gm_labels, k_bic, table, bic_refit, n_bad = gaussian_mixture_bic(
-        reduced, seed=seeds["gmm"], k_search=k_search, k_max=k_max, n_init=settings["n_init"], k_rtol=settings["k_rtol"]
+        reduced, seed=seeds["gmm"], k_search=k_search, k_max=k_max, n_init=settings["n_init"], k_rtol=settings["k_rtol"],
+        k_patience=settings["k_patience"], search_sample=settings["search_sample"], search_tol=settings["search_tol"],
     )
     if n_bad:
         notes.append(f"{n_bad} Gaussian-mixture fit(s) stopped at max_iter before converging (kept).")
@@ -782,7 +840,49 @@ def _empty_events():
     return pd.DataFrame({"pass": [], "cluster": [], "cluster_size": [], "piece_size": [], "action": [], "target": []})
 
 
-def _umap(vectors, dims, neighbors, epochs, seed):
+def _cache_umap_kernels(umap_module):
+    """Turn on numba's disk cache for umap-learn / pynndescent kernels (once per process).
+
+    umap-learn compiles its numba kernels without ``cache=True``, so every process paid
+    ~30-60 s of compilation (measured, 2 loaded cores). ``Dispatcher.enable_caching``
+    changes nothing in the results (checked bit for bit); kernels that numba cannot
+    cache (NN-descent's, "dynamic globals") just keep compiling.
+    """
+    global _UMAP_CACHED
+    if _UMAP_CACHED:
+        return
+    _UMAP_CACHED = True
+    import sys
+
+    try:
+        from numba.core.caching import FunctionCache
+        from numba.core.registry import CPUDispatcher
+    except ImportError:  # pragma: no cover
+        return
+    for name in [m for m in list(sys.modules) if m.startswith(("umap", "pynndescent"))]:
+        for obj in list(vars(sys.modules[name]).values()):
+            if isinstance(obj, CPUDispatcher) and not isinstance(getattr(obj, "_cache", None), FunctionCache):
+                try:
+                    obj.enable_caching()
+                except Exception:  # pragma: no cover - e.g. functions defined in a closure
+                    pass
+
+
+_UMAP_CACHED = False
+#: UMAP/numba warnings about our own choices, not recorded in notes
+_QUIET = ("Cannot cache", "knn_search_index")
+
+
+def _exact_knn(vectors, k):
+    """(indices, distances) of the k nearest neighbours (self first), exact Euclidean, brute force."""
+    from sklearn.neighbors import NearestNeighbors
+
+    with _one_blas_thread():
+        dist, ind = NearestNeighbors(n_neighbors=k, algorithm="brute").fit(vectors).kneighbors(vectors)
+    return ind.astype(np.int32), dist.astype(np.float32)
+
+
+def _umap(vectors, dims, neighbors, epochs, seed, knn="umap"):
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", ImportWarning)  # "Tensorflow not installed; ParametricUMAP ..."
@@ -791,13 +891,17 @@ def _umap(vectors, dims, neighbors, epochs, seed):
         raise MissingDependencyError("clusters needs umap-learn. Install it with `pip install gelnet[clusters]`.") from None
     import inspect
 
+    _cache_umap_kernels(umap)
     n = len(vectors)
     extra = {}
+    nn = min(neighbors, n - 1)
+    if knn == "exact" and n >= 4096:  # below 4,096 points umap-learn itself uses exact distances
+        extra["precomputed_knn"] = (*_exact_knn(vectors, nn), None)
     if "compatibility_layout" in inspect.signature(umap.UMAP).parameters:
         extra["compatibility_layout"] = True  # umap-learn >= 0.6: keep the 0.5 pipeline the authors used
     reducer = umap.UMAP(
         n_components=dims,
-        n_neighbors=min(neighbors, n - 1),
+        n_neighbors=nn,
         n_epochs=epochs,
         random_state=seed,
         transform_seed=seed,
@@ -807,5 +911,5 @@ def _umap(vectors, dims, neighbors, epochs, seed):
     with warnings.catch_warnings(record=True) as caught, np.errstate(under="ignore"), _one_blas_thread():
         warnings.simplefilter("always")
         out = reducer.fit_transform(vectors)
-    notes = sorted({f"umap: {w.message}" for w in caught})
+    notes = sorted({f"umap: {w.message}" for w in caught if not any(x in str(w.message) for x in _QUIET)})
     return np.asarray(out, dtype=np.float64), notes

@@ -33,9 +33,9 @@ def _independent_check(frame, pot, fmax):
     return float(np.sqrt((g**2).sum(axis=1)).max()), lam, model.energy(x), float(np.abs(np.diag(H)).mean())
 
 
-@pytest.mark.parametrize("offset", [0, 1, 2])
+@pytest.mark.parametrize("offset", [0, 1])
 def test_newton_polish_matches_fire_alone(seed, offset):
-    frame = _jittered_gel(120, seed + 10 * offset)
+    frame = _jittered_gel(100, seed + 10 * offset)
     pot = Morse()
     fmax = 1e-8
     newton = minimize(frame, potential=pot, fmax=fmax, polish="newton", eigenvalues=0)

@@ -76,9 +76,14 @@ def test_numba_matches_python_and_thread_counts(rng, monkeypatch):
 
 
 @pytest.mark.parametrize("lanes", [1, 3, 16, 64])
-def test_batched_kernel_any_lanes_and_source_order(rng, lanes):
-    """Multi-source batches (partial last batch, sources in several components, unsorted) equal the python reference."""
+def test_batched_kernel_any_lanes_and_source_order(rng, lanes, monkeypatch):
+    """Multi-source batches (partial last batch, sources in several components, unsorted) equal the python reference.
+
+    lanes = 1 is the one-source-at-a-time kernel used for sparse sources.
+    """
     from gelnet.topology import _centrality_kernels as K
+
+    monkeypatch.setattr(K, "SERIAL_WORK", 0)  # n_chunks = 2 runs the parallel kernels
 
     net = random_graph(int(rng.integers(10**6)), n=70, p=0.06, parts=3)  # 212 particles: several batches of 64
     src = rng.permutation(net.n_particles)[: int(rng.integers(1, net.n_particles))]
@@ -91,7 +96,10 @@ def test_batched_kernel_any_lanes_and_source_order(rng, lanes):
 def test_batched_kernel_lane_choice():
     from gelnet.topology import _centrality_kernels as K
 
-    assert K.lanes_for(16000) == 64 and K.lanes_for(16000, 16000) == 64 and K.lanes_for(16000, 1000) == 16
+    assert K.lanes_for(16000) == 64 and K.lanes_for(16000, 16000) == 64 and K.lanes_for(16000, 4000) == 16
+    assert K.lanes_for(16000, 8000) == 16 and K.lanes_for(16000, 12000) == 64
+    assert K.lanes_for(16000, 1000) == 1  # sparse sources: the scalar kernel
+    assert K.lanes_for(16000, 1000, span=1000) == 64  # a contiguous block of labels (a worker's share)
     assert 16 * K.lanes_for(10**8) * 10**8 <= K.LANE_BYTES or K.lanes_for(10**8) == 1
     assert K.lanes_for(0) == 64
 

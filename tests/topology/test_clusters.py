@@ -87,6 +87,12 @@ def test_search_finds_minimum_of_unimodal_curves(rng, method):
         assert all(cache[k] == full[k] for k in cache)
         kr, cr = search_k(f, 1, k_max, method, rtol=0.1)  # the "fast" preset's tolerance
         assert abs(kr - k0) <= max(8, 0.15 * k0)
+        # the "fast" preset's patience 1 (stop at the first grid point above the minimum) is exact on
+        # strictly unimodal curves, and its rtol search stays as close as with patience 3
+        kp, _ = search_k(f, 1, k_max, method, patience=1)
+        assert kp == k0
+        kpr, _ = search_k(f, 1, k_max, method, rtol=0.1, patience=1)
+        assert abs(kpr - k0) <= max(8, 0.15 * k0)
 
 
 def test_search_exhaustive_tie_goes_to_smallest_k():
@@ -111,6 +117,47 @@ def test_gmm_search_matches_exhaustive_on_planted_blobs(rng):
         np.testing.assert_array_equal(merged.bic_s, merged.bic_e)
         assert bic_refit <= table_s.set_index("k").bic[k_s] + 1e-9
         assert adjusted_rand_score(truth, lab_s) == 1.0 and _same_partition(lab_s, lab_e)
+
+
+def test_gmm_search_on_a_subsample_finds_the_full_data_k(rng):
+    """search_sample: mixtures of the search fitted on a subsample, BIC scaled to N, final refit on all."""
+    k_true = int(rng.integers(2, 6))
+    centres = rng.normal(scale=12.0, size=(k_true, 4))
+    pts = np.concatenate([c + rng.normal(size=(150, 4)) for c in centres])
+    truth = np.repeat(np.arange(k_true), 150)
+    seed = int(rng.integers(2**31))
+    full = gaussian_mixture_bic(pts, seed=seed, k_max=10, n_init=2)
+    sub = gaussian_mixture_bic(pts, seed=seed, k_max=10, n_init=2, search_sample=len(pts) // 3, k_patience=1,
+                               search_tol=1e-2)
+    assert sub[1] == full[1] == k_true
+    assert adjusted_rand_score(truth, sub[0]) == 1.0
+    # the scaled subsample BIC estimates the full-data BIC: same scale, not the same numbers
+    at = sub[2].set_index("k").bic[k_true]
+    assert at != full[2].set_index("k").bic[k_true]
+    assert abs(at - full[3]) < 0.05 * abs(full[2].bic.iloc[0] - full[3])
+    # reproducible bit for bit; a sample >= N is the full search
+    again = gaussian_mixture_bic(pts, seed=seed, k_max=10, n_init=2, search_sample=len(pts) // 3, k_patience=1,
+                                 search_tol=1e-2)
+    np.testing.assert_array_equal(again[0], sub[0])
+    np.testing.assert_array_equal(again[2].to_numpy(), sub[2].to_numpy())
+    same = gaussian_mixture_bic(pts, seed=seed, k_max=10, n_init=2, search_sample=len(pts))
+    np.testing.assert_array_equal(same[2].to_numpy(), full[2].to_numpy())
+    with pytest.raises(ValueError, match="'search_sample' parameter of gaussian_mixture_bic must be an int >= 2"):
+        gaussian_mixture_bic(pts, search_sample=1)
+
+
+def test_exact_knn_matches_brute_force(rng):
+    from scipy.spatial.distance import cdist
+
+    from gelnet.topology._clusters import _exact_knn
+
+    x = rng.normal(size=(300, 16))
+    ind, dist = _exact_knn(x, 15)
+    d = cdist(x, x)
+    ref = np.sort(d, axis=1)[:, :15]
+    np.testing.assert_allclose(dist, ref, rtol=1e-5, atol=1e-5)
+    np.testing.assert_array_equal(ind[:, 0], np.arange(300))  # self first, as umap-learn expects
+    np.testing.assert_allclose(np.take_along_axis(d, ind.astype(np.int64), 1), ref, rtol=1e-5, atol=1e-5)
 
 
 # ----------------------------------------------------------------------------- validation rules
@@ -260,6 +307,11 @@ def test_one_seed_reproduces_the_pipeline_bit_for_bit(rng, seed):
     np.testing.assert_array_equal(again.labels, res.labels)
     np.testing.assert_array_equal(again.bic.to_numpy(), res.bic.to_numpy())
     assert again.params["seeds"] == res.params["seeds"] and again.bic_refit == res.bic_refit
+    # the "fast" preset's k-search shortcuts (subsample, patience 1, loose tol) are reproducible too
+    fast = dict(_CHEAP, search_sample=60, k_patience=1, search_tol=1e-2, umap_knn="exact")
+    a1, a2 = clusters(net, seed=seed, **fast), clusters(net, seed=seed, **fast)
+    np.testing.assert_array_equal(a1.labels, a2.labels)
+    np.testing.assert_array_equal(a1.bic.to_numpy(), a2.bic.to_numpy())
 
 
 def test_tiny_component_falls_back_to_one_cluster():
@@ -279,6 +331,10 @@ def test_argument_validation():
         clusters(net, k_search="random")
     with pytest.raises(ValueError, match="'walks_per_node' parameter of clusters must be an int >= 1"):
         clusters(net, walks_per_node=0)
+    with pytest.raises(ValueError, match="'umap_knn' parameter of clusters must be one of 'umap', 'exact'"):
+        clusters(net, umap_knn="annoy")
+    with pytest.raises(ValueError, match="'k_patience' parameter of clusters must be an int >= 1"):
+        clusters(net, k_patience=0)
     with pytest.raises(ValueError, match="'labels' parameter of validate_clusters must have shape"):
         validate_clusters(net, [0, 0, 0])
 

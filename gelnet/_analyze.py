@@ -475,6 +475,7 @@ def analyze(
     classes=CLASSES,
     mechanics: bool = True,
     potential=None,
+    quench: bool = False,
     reference: int | None = None,
     yielding: bool = False,
     seed=None,
@@ -511,6 +512,12 @@ def analyze(
         residual warning, recorded in ``notes``.
     potential : gelnet.mechanics.PairPotential, optional
         Default ``Morse()`` (D0 = 12 kT, kappa a_S = 60, size weighted).
+    quench : bool, default False
+        Energy-minimise the frame first (:func:`gelnet.mechanics.minimize` under ``potential``,
+        FIRE + Newton to max force 1e-8, bonds free) and analyse the quenched frame: the
+        modulus decomposition of the paper is athermal, so a thermal simulation frame
+        should be quenched. The quenched frame is cached like the other steps. Ignored
+        with yielding (the trajectory is analysed as recorded).
     reference : int, optional
         Reference (quiescent) frame for yielding; giving it turns ``yielding`` on. Default 0.
     yielding : bool, default False
@@ -584,7 +591,7 @@ def analyze(
         yielding = True
     src, frames, desc, fdigest = _resolve_source(source, func, open_options)
     t_total = time.perf_counter()
-    stages = _Stages(progress, 2 + len(classes) + bool(mechanics) + bool(yielding), "analyze")
+    stages = _Stages(progress, 2 + len(classes) + bool(mechanics) + bool(yielding) + bool(quench and not yielding), "analyze")
     notes: list[str] = []
     unavailable: dict = {}
     try:
@@ -600,6 +607,12 @@ def analyze(
         t0 = time.perf_counter()
         fr = src[k] if src is not None else frames[k]
         stages.done("read", t0)
+
+        if quench and not yielding:
+            t0 = time.perf_counter()
+            fr, qnote, qhit = _quench(fr, potential, store)
+            notes.append(qnote)
+            stages.done("quench", t0, qhit)
 
         t0 = time.perf_counter()
         net = topology.contact_network(fr, delta=delta)
@@ -692,7 +705,8 @@ def analyze(
         stages.close()
         if src is not None:
             src.close()
-    params = {"frame": k, "classes": list(classes), "mechanics": bool(mechanics), "reference": k if yielding else None,
+    params = {"frame": k, "classes": list(classes), "mechanics": bool(mechanics), "quench": bool(quench and not yielding),
+              "reference": k if yielding else None,
               "yielding": bool(yielding), "seed": seed if not isinstance(seed, np.random.Generator) else "Generator",
               "delta": delta, "fraction": fraction, "ebc_k": ebc_k, "cluster_options": cluster_options or {},
               "potential": repr(potential) if potential is not None else "Morse()",
@@ -704,6 +718,25 @@ def analyze(
         unavailable=unavailable, frame=fr, network=net, frame_index=k, source=desc, params=params,
         timings=stages.timings, cached=stages.cached, notes=tuple(notes),
     )
+
+
+def _quench(fr, potential, store):
+    """The energy-minimised frame (cached by frame content and potential) and a note on the minimum."""
+    from .mechanics import Morse, minimize
+
+    pot = Morse() if potential is None else potential
+    key = store.key("quench", input=frame_digest(fr), params={"potential": pot})
+    hit = store.get(key)
+    if hit is not None:
+        return fr.replace(positions=hit["positions"]), str(hit["note"]), True
+    res = minimize(fr, potential=pot)
+    note = (
+        f"quenched with {pot!r}: max force {res.max_force:.3g} after {res.n_steps} FIRE and {res.n_newton} Newton steps, "
+        f"{res.n_negative} negative Hessian eigenvalues"
+    )
+    out = res.frame.replace(images=None) if fr.images is None else res.frame
+    store.put(key, {"positions": np.array(out.positions), "note": note})
+    return out, note, False
 
 
 def _modulus(fr, net, table, potential, store, digest, delta):

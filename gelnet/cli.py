@@ -129,7 +129,7 @@ def _parse_classes(text: str | None) -> tuple[str, ...] | None:
 
 
 def analyze_frame(frame, out: Path, *, delta: float, seed, quiet: bool = True, classes=None, mechanics: bool = True,
-                  cache=True, cluster_options=None) -> dict:
+                  cache=True, cluster_options=None, quench: bool = False) -> dict:
     """Bond classes, summaries and modulus split of one frame (:func:`gelnet.analyze`), written under ``out``.
 
     Returns the summary dict (also written to ``out/summary.json``).
@@ -137,7 +137,7 @@ def analyze_frame(frame, out: Path, *, delta: float, seed, quiet: bool = True, c
     from ._analyze import analyze
 
     a = analyze(frame, classes=ALL_CLASSES if classes is None else classes, delta=delta, seed=seed,
-                mechanics=mechanics, cache=cache, progress=not quiet, cluster_options=cluster_options)
+                mechanics=mechanics, quench=quench, cache=cache, progress=not quiet, cluster_options=cluster_options)
     a.write(out)
     return a.to_dict()
 
@@ -170,7 +170,7 @@ def _cmd_analyze(args) -> int:
     cluster_options = cluster_options or None
     a = analyze(
         args.file, frame=args.frame, classes=ALL_CLASSES if classes is None else classes, delta=args.delta,
-        seed=args.seed, mechanics=not args.no_mechanics, reference=args.reference, cache=_cache_arg(args),
+        seed=args.seed, mechanics=not args.no_mechanics, quench=args.quench, reference=args.reference, cache=_cache_arg(args),
         progress=not args.quiet, cluster_options=cluster_options, open_options=opts or None,
         backend=args.backend, n_jobs=args.jobs,
     )
@@ -216,7 +216,8 @@ def _cmd_demo(args) -> int:
         print(f"gelnet demo: the simulation wrote no GSD trajectory under {sim_out}.", file=sys.stderr)
         return 1
     frame = io.read_frame(trajs[-1], index=-1)
-    summary = analyze_frame(frame, out / "analysis", delta=args.delta, seed=args.seed, quiet=args.quiet)
+    # the demo gel is a thermal frame: quench it so that the modulus split is the paper's athermal one
+    summary = analyze_frame(frame, out / "analysis", delta=args.delta, seed=args.seed, quiet=args.quiet, quench=True)
     print(json.dumps(summary, indent=2, default=str))
     _say(args, f"demo gel: {trajs[-1]}; analysis: {out / 'analysis'}")
     return 0
@@ -256,6 +257,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--reference", type=int, default=None,
                    help="reference (quiescent) frame: also analyse yielding over the later frames")
     p.add_argument("--no-mechanics", action="store_true", help="skip the shear modulus (G_A, G_NA)")
+    p.add_argument("--quench", action="store_true",
+                   help="energy-minimise the frame first (athermal modulus of a thermal simulation frame)")
     p.add_argument("--cluster-preset", default=None, choices=("paper", "fast"),
                    help="clustering settings for the bridges class (default: paper)")
     p.add_argument("--cluster-options", default=None,

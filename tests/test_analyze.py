@@ -197,3 +197,23 @@ def test_api_errors_are_typed(tmp_path):
         gelnet.analyze(f, classes=("rigid",), cache=False)
     with pytest.raises(gelnet.errors.InvalidInputError, match="cache"):
         gelnet.analyze(f, cache=3.5)
+
+
+def test_quench_analyses_the_minimised_frame(tmp_path, rng):
+    from gelnet.mechanics import Morse, minimize, shear_modulus
+
+    gel = small_gel(200, SESSION_SEED)
+    # a thermal-looking frame: jitter the gel so that it is off force balance
+    frame = gel.replace(positions=gel.box.wrap(gel.positions + rng.normal(scale=0.01, size=gel.positions.shape)))
+    a = gelnet.analyze(frame, classes=("tetrahedra",), quench=True, cache=tmp_path)
+    # independent reference: quench by hand, then the modulus of that frame
+    q = minimize(frame, potential=Morse(), eigenvalues=0).frame
+    ref = shear_modulus(q, potential=Morse())
+    assert a.modulus["G_A"] == pytest.approx(ref.G_A, rel=1e-8)
+    assert a.modulus["G_NA"] == pytest.approx(ref.G_NA, rel=1e-6, abs=1e-9 * ref.G_A)
+    net = gelnet.topology.contact_network(q, delta=0.05)
+    np.testing.assert_array_equal(a.bond_table["i"], net.i)
+    assert any("quenched" in n for n in a.notes)
+    b = gelnet.analyze(frame, classes=("tetrahedra",), quench=True, cache=tmp_path)
+    assert b.cached.get("quench") is True
+    pd.testing.assert_frame_equal(a.bond_table, b.bond_table)

@@ -11,7 +11,9 @@ Prints markdown tables:
    (benchmarks/gelgen.py): for each setting, the mean time of two seeds, the adjusted
    Rand index (ARI) between the two seeds' labels and the ARI to the "paper" preset's
    labels (seed 0); k after validation;
-3. (without --quick) the "fast" preset with bridges on a ``--full``-particle gel, per stage.
+3. (without --quick) the "fast" preset with bridges on a ``--full``-particle gel, per stage,
+   for seeds 0 and 1, and the ARI between them;
+4. (``--levers``) k-search settings on one full-scale embedding: time, fits, k, ARI.
 """
 
 from __future__ import annotations
@@ -108,22 +110,62 @@ def bench_settings(net, quick):
               f"| {a01:.2f} | {aref:.2f} | {kb} | {k} |")
 
 
-def bench_full(n):
+def bench_full(n, seeds=(0, 1)):
     net, _ = _network(n)
-    t0 = time.perf_counter()
-    res = clusters(net, seed=0, preset="fast")
-    t1 = time.perf_counter()
-    b = bridge_table(net, res)
-    t2 = time.perf_counter()
+    runs = []
+    for seed in seeds:
+        t0 = time.perf_counter()
+        res = clusters(net, seed=seed, preset="fast")
+        t1 = time.perf_counter()
+        b = bridge_table(net, res)
+        t2 = time.perf_counter()
+        runs.append((res, b, t1 - t0, t2 - t1))
+        print(f"  done full scale seed {seed}: {t2 - t0:.1f} s", file=sys.stderr, flush=True)
     print(f"\n### Full scale: preset 'fast' + bridges on {net.n_particles} particles ({net.n_bonds} bonds)\n")
-    print("| stage | time (s) |")
-    print("|---|---|")
+    print("| stage | " + " | ".join(f"seed {s} (s)" for s in seeds) + " |")
+    print("|---|" + "---|" * len(seeds))
     for k in ("walks", "word2vec", "umap", "gmm", "validation"):
-        print(f"| {k} | {res.timings[k]:.1f} |")
-    print(f"| bridges | {t2 - t1:.2f} |")
-    print(f"| **total** | **{t2 - t0:.1f}** |")
-    print(f"\nk_bic = {res.k_bic} ({len(res.bic)} fits), k = {res.k}; bridges: {b.counts}, "
-          f"fraction of cluster pairs singly connected = {b.fraction_single:.2f}")
+        print(f"| {k} | " + " | ".join(f"{r[0].timings[k]:.1f}" for r in runs) + " |")
+    print("| bridges | " + " | ".join(f"{r[3]:.2f}" for r in runs) + " |")
+    print("| **total** | " + " | ".join(f"**{r[2] + r[3]:.1f}**" for r in runs) + " |")
+    print()
+    for (res, b, _, _), seed in zip(runs, seeds):
+        print(f"seed {seed}: k_bic = {res.k_bic} ({len(res.bic)} fits), k = {res.k}; bridges: {b.counts}, "
+              f"fraction of cluster pairs singly connected = {b.fraction_single:.2f}")
+    if len(runs) > 1:
+        print(f"\nARI seed {seeds[0]} vs seed {seeds[1]}: {_ari(runs[0][0].labels, runs[1][0].labels):.3f}")
+    return net, runs
+
+
+def bench_gmm_levers(n):
+    """k-search levers on one fixed UMAP embedding (preset "fast", seed 0): time, k, ARI to the full search."""
+    from gelnet.topology import gaussian_mixture_bic
+
+    net, _ = _network(n)
+    res = clusters(net, seed=0, preset="fast", keep_embedding=True, k_max=2)  # just the embedding
+    X, gseed = res.embedding, res.params["seeds"]["gmm"]
+    variants = [
+        ("patience 3, tol 1e-3, all points (old 'fast')", dict(k_patience=3)),
+        ("patience 1", dict(k_patience=1)),
+        ("patience 1, search tol 1e-2", dict(k_patience=1, search_tol=1e-2)),
+        ("+ subsample 4000, BIC scaled to N (new 'fast')", dict(k_patience=1, search_tol=1e-2, search_sample=4000)),
+        ("+ subsample 2000", dict(k_patience=1, search_tol=1e-2, search_sample=2000)),
+        ("new 'fast', k_rtol 0.25", dict(k_patience=1, search_tol=1e-2, search_sample=4000, k_rtol=0.25)),
+    ]
+    rows, ref = [], None
+    for name, kw in variants:
+        kw = dict(dict(k_rtol=0.1, n_init=2), **kw)
+        t0 = time.perf_counter()
+        lab, k, table, _, _ = gaussian_mixture_bic(X, seed=gseed, **kw)
+        t = time.perf_counter() - t0
+        ref = lab if ref is None else ref
+        rows.append((name, t, len(table), k, _ari(ref, lab)))
+        print(f"  done {name}: {t:.1f} s", file=sys.stderr, flush=True)
+    print(f"\n### k-search levers, one UMAP embedding of {len(X)} particles (10-D), k_rtol 0.1, 2 refit inits\n")
+    print("| search | time (s) | fits | k | ARI vs first row |")
+    print("|---|---|---|---|---|")
+    for r in rows:
+        print(f"| {r[0]} | {r[1]:.1f} | {r[2]} | {r[3]} | {r[4]:.3f} |")
 
 
 def main(argv=None):
@@ -131,6 +173,7 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="small network, fewer settings, no full-scale run")
     ap.add_argument("--n", type=int, default=None, help="particles of the settings benchmark (default 600; quick 300)")
     ap.add_argument("--full", type=int, default=9213, help="particles of the full-scale run (the paper's size)")
+    ap.add_argument("--levers", action="store_true", help="also compare k-search settings at full scale (~8 min)")
     args = ap.parse_args(argv)
     n = args.n or (300 if args.quick else 600)
     net, what = _network(n)
@@ -139,6 +182,8 @@ def main(argv=None):
     bench_settings(net, args.quick)
     if not args.quick:
         bench_full(args.full)
+        if args.levers:
+            bench_gmm_levers(args.full)
 
 
 if __name__ == "__main__":

@@ -85,7 +85,8 @@ class Clusters:
     bic : pandas.DataFrame
         Every k evaluated (columns ``k``, ``bic``, ``converged``), sorted by k: the BIC
         curve of single-init fits (each k with its own seed, so the curve does not
-        depend on the search order).
+        depend on the search order). With ``search_sample`` (preset "fast" above 4,000
+        particles) these are the subsample estimates of :func:`gaussian_mixture_bic`.
     bic_refit : float
         BIC of the refit of ``k_bic`` with ``n_init`` initialisations.
     nodes : (n_lcc,) int64
@@ -321,10 +322,13 @@ def gaussian_mixture_bic(
     search_sample : int, optional
         Fit the search's mixtures on a random subsample of this many points (drawn once
         from the seed) and compare
-        :math:`\widehat{\mathrm{BIC}}(k) = -2 \tfrac{N}{n} \ln \hat L_{k,n} + m_k \ln N`,
-        the subsample's log-likelihood scaled to the full N (measured on a 9k gel: its
-        minimum matches the full-data curve's to ~10 %, while comparing subsample BICs at
-        equal n chooses about half the k). Only the final refit uses all N points.
+        :math:`\widehat{\mathrm{BIC}}(k) = -2 \tfrac{N}{n} \ln \hat L_{k,n} + m_k \ln N
+        + (\tfrac{N}{n} - 1) m_k`: the subsample's log-likelihood scaled to the full N,
+        plus the difference in optimism of an n-point and an N-point fit (a fit's own
+        log-likelihood exceeds its expectation by about m_k / 2, Akaike). Comparing
+        subsample BICs at equal n instead chooses about half the k on a 9k gel, and
+        scoring the subsample fit on all N points about 0.7 k. Only the final refit
+        uses all N points.
         None (default) or >= N: search on all points.
     search_tol : float, optional
         EM convergence threshold of the search fits (None: scikit-learn's 1e-3; the
@@ -385,9 +389,12 @@ def gaussian_mixture_bic(
         with np.errstate(under="ignore"):
             if S is X:
                 return gm.bic(X)
-            # subsample log-likelihood scaled to N; scikit-learn's parameter count
+            # subsample log-likelihood scaled to N, scikit-learn's parameter count, and the optimism correction:
+            # a fit's own log-likelihood exceeds its expectation by ~m/2 (Akaike), so the scaled n-point fit
+            # is optimistic by (N/n) m against m for a fit to all N points
             d = X.shape[1]
-            return -2.0 * n * gm.score(S) + (k * d + k * d * (d + 1) // 2 + k - 1) * np.log(n)
+            m = k * d + k * d * (d + 1) // 2 + k - 1
+            return -2.0 * n * gm.score(S) + m * np.log(n) + (n / len(S) - 1.0) * m
 
     # 10x10 covariances: BLAS threads only add overhead (9x slower measured on a loaded 2-core machine)
     with _one_blas_thread():
@@ -650,9 +657,12 @@ def clusters(
     preset : {"paper", "fast"}
         Defaults of the settings left as None. "paper": 20 walks x 80 nodes, 128 dims,
         window 10, 5 word2vec epochs, UMAP's default epochs, 5 refit inits (the
-        authors' settings). "fast": 10 walks x 40 nodes, 64 dims, 1 epoch, 200 UMAP
-        epochs, 2 inits: ~30x cheaper in word2vec; cost and stability of both are
-        measured in docs/clusters.md.
+        authors' settings; NN-descent kNN in UMAP above 4,096 points; the k search on all
+        points, patience 3). "fast": 10 walks x 40 nodes, 64 dims, 1 epoch, 200 UMAP
+        epochs on exact kNN, 2 inits, k search with k_rtol 0.1, patience 1, on a
+        4,000-point subsample (BIC scaled to N), EM tol 1e-2: ~30x cheaper in word2vec,
+        47-49 s for 9,213 particles on 2 cores (ARI 0.83 between seeds); cost and
+        stability of both are measured in docs/clusters.md.
     p, q : float, default 1
         node2vec return / in-out parameters (1, 1: the paper's first-order walks).
     walks_per_node, walk_length, dimensions, window, epochs : int, optional

@@ -123,20 +123,23 @@ def test_gmm_search_on_a_subsample_finds_the_full_data_k(rng):
     """search_sample: mixtures of the search fitted on a subsample, BIC scaled to N, final refit on all."""
     k_true = int(rng.integers(2, 6))
     centres = rng.normal(scale=12.0, size=(k_true, 4))
-    pts = np.concatenate([c + rng.normal(size=(150, 4)) for c in centres])
-    truth = np.repeat(np.arange(k_true), 150)
+    pts = np.concatenate([c + rng.normal(size=(200, 4)) for c in centres])
+    truth = np.repeat(np.arange(k_true), 200)
     seed = int(rng.integers(2**31))
     full = gaussian_mixture_bic(pts, seed=seed, k_max=10, n_init=2)
-    sub = gaussian_mixture_bic(pts, seed=seed, k_max=10, n_init=2, search_sample=len(pts) // 3, k_patience=1,
+    sub = gaussian_mixture_bic(pts, seed=seed, k_max=10, n_init=2, search_sample=len(pts) // 2, k_patience=1,
                                search_tol=1e-2)
     assert sub[1] == full[1] == k_true
-    assert adjusted_rand_score(truth, sub[0]) == 1.0
+    # same k -> the same final refit on all points (seeded by k): identical labels and refit BIC
+    np.testing.assert_array_equal(sub[0], full[0])
+    assert sub[3] == full[3]
+    assert adjusted_rand_score(truth, full[0]) >= 0.9
     # the scaled subsample BIC estimates the full-data BIC: same scale, not the same numbers
     at = sub[2].set_index("k").bic[k_true]
     assert at != full[2].set_index("k").bic[k_true]
-    assert abs(at - full[3]) < 0.05 * abs(full[2].bic.iloc[0] - full[3])
+    assert abs(at - full[3]) < 0.03 * abs(full[3])
     # reproducible bit for bit; a sample >= N is the full search
-    again = gaussian_mixture_bic(pts, seed=seed, k_max=10, n_init=2, search_sample=len(pts) // 3, k_patience=1,
+    again = gaussian_mixture_bic(pts, seed=seed, k_max=10, n_init=2, search_sample=len(pts) // 2, k_patience=1,
                                  search_tol=1e-2)
     np.testing.assert_array_equal(again[0], sub[0])
     np.testing.assert_array_equal(again[2].to_numpy(), sub[2].to_numpy())

@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from ._atomic import write_table, write_text
 from ._cache import Cache, file_digest, frame_digest, resolve_cache
 from ._validation import check_choice, check_float, check_int
 from ._version import __version__
@@ -202,11 +203,11 @@ class Analysis:
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
         paths = {}
-        _write_table(self.bond_table, out / "bonds.csv")
+        write_table(self.bond_table, out / "bonds.csv")
         paths["bonds.csv"] = out / "bonds.csv"
         if parquet:
             try:
-                _write_table(self.bond_table, out / "bonds.parquet")
+                write_table(self.bond_table, out / "bonds.parquet")
                 paths["bonds.parquet"] = out / "bonds.parquet"
             except ImportError as exc:  # pyarrow missing
                 warnings.warn(f"bonds.parquet not written: {exc}", stacklevel=2)
@@ -214,7 +215,7 @@ class Analysis:
                   "modulus_by_class": self.modulus_by_class, **self.yielding}
         for name, df in tables.items():
             if df is not None:
-                _write_table(df, out / f"{name}.csv")
+                write_table(df, out / f"{name}.csv")
                 paths[f"{name}.csv"] = out / f"{name}.csv"
         if gsd:
             from .io import write_gsd
@@ -222,7 +223,7 @@ class Analysis:
             write_gsd(out / "labels.gsd", self.frame, particle_properties=self.particle_labels(),
                       bond_properties=self.bond_table.drop(columns=["i", "j"]), network=self.network)
             paths["labels.gsd"] = out / "labels.gsd"
-        _atomic_write_text(out / "summary.json", json.dumps(self.to_dict(), indent=2, default=str))
+        write_text(out / "summary.json", json.dumps(self.to_dict(), indent=2, default=str))
         paths["summary.json"] = out / "summary.json"
         return paths
 
@@ -240,33 +241,6 @@ def _records(df):
 
 def _jsonable(obj):
     return json.loads(json.dumps(obj, default=str))
-
-
-def _atomic_write_text(path: Path, text: str) -> None:
-    import tempfile
-
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    with os.fdopen(fd, "w") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
-
-
-def _write_table(df, path: Path) -> None:
-    import tempfile
-
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        if path.suffix == ".parquet":
-            df.to_parquet(tmp, index=False)
-        else:
-            df.to_csv(tmp, index=False)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
 
 
 # ---------------------------------------------------------------------------- cache <-> tables

@@ -18,12 +18,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
-import tempfile
 import time
 from pathlib import Path
 
+from ._atomic import write_table
 from ._version import __version__
 
 __all__ = ["main"]
@@ -32,25 +31,6 @@ __all__ = ["main"]
 def _say(args, *msg):
     if not getattr(args, "quiet", False):
         print(*msg, file=sys.stderr, flush=True)
-
-
-def _atomic_write_text(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    with os.fdopen(fd, "w") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
-
-
-def _write_table(df, path: Path) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    if path.suffix == ".parquet":
-        df.to_parquet(tmp, index=False)
-    else:
-        df.to_csv(tmp, index=False, sep="\t" if path.suffix == ".tsv" else ",")
-    os.replace(tmp, path)
 
 
 def _reader_options(args) -> dict:
@@ -106,7 +86,7 @@ def _cmd_contacts(args) -> int:
     _say(args, f"{net!r} in {time.perf_counter() - t0:.2f} s")
     df = net.to_dataframe()
     if args.out:
-        _write_table(df, Path(args.out))
+        write_table(df, Path(args.out))
         _say(args, f"wrote {args.out}")
     else:
         df.to_csv(sys.stdout, index=False)

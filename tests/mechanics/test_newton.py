@@ -22,10 +22,17 @@ def _jittered_gel(n, seed, *, gap=0.005, jitter=0.004):
     return gelnet.Frame(g.box.wrap(x), g.radii, g.box)
 
 
-def _independent_check(frame, pot, fmax):
-    """Max force and the lowest eigenvalue (dense numerical Hessian) from mech_reference's numpy model."""
+def _independent_check(frame, pot, fmax, repulsion_k=None):
+    """Max force and the lowest eigenvalue (dense numerical Hessian) from mech_reference's numpy model.
+
+    With ``repulsion_k`` the model adds k/2 h^2 for overlapping pairs (h < 0), written out here independently.
+    """
     net = contact_network(frame, delta=pot.range)
     model = morse_model(frame.box, frame.radii, net.i, net.j, pot.kappa, D0=pot.D0)
+    if repulsion_k is not None:
+        u_m, du_m, k = model.u, model.du, float(repulsion_k)
+        model.u = lambda h, a, b: u_m(h, a, b) + np.where(h < 0, 0.5 * k * h * h, 0.0)
+        model.du = lambda h, a, b: du_m(h, a, b) + np.where(h < 0, k * h, 0.0)
     x = frame.positions.ravel()
     g = model.gradient(x).reshape(-1, 3)
     H = model.numeric_hessian(x, eps=1e-7)
@@ -86,8 +93,10 @@ def test_newton_with_repulsion_in_a_sheared_box(seed):
     b = minimize(frame, potential=pot, repulsion=rep, fmax=1e-9, eigenvalues=0, polish=None)
     assert a.converged and b.converged and a.n_newton > 0
     assert a.energy == pytest.approx(b.energy, rel=1e-10)
-    f_model, _, e_model, _ = _independent_check(a.frame, pot, 1e-9)  # no overlaps left: repulsion inactive
+    # the model includes the repulsion: some seeds end with pairs pressed into overlap
+    f_model, _, e_model, _ = _independent_check(a.frame, pot, 1e-9, repulsion_k=rep.k)
     assert f_model <= 1.01e-9
+    assert e_model == pytest.approx(a.energy, rel=1e-10, abs=1e-12)
 
 
 def test_not_converged_with_polish():

@@ -18,6 +18,8 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from ..topology._contact_kernels import sort_into_cells
+
 
 
 def _pair_term_numpy(code, p, h, ai, aj):
@@ -231,32 +233,7 @@ def neighbor_pairs(s, matrix, periodic, ncell, lo, span, radii, gap):
     """
     n = s.shape[0]
     n0, n1, n2 = ncell[0], ncell[1], ncell[2]
-    ntot = n0 * n1 * n2
-    cidx = np.empty((n, 3), dtype=np.int64)
-    cell_of = np.empty(n, dtype=np.int64)
-    for p in range(n):
-        for k in range(3):
-            u = (s[p, k] - lo[k]) / span[k]
-            if periodic[k]:
-                u -= np.floor(u)
-            c = np.int64(u * ncell[k])
-            if c < 0:
-                c = 0
-            if c >= ncell[k]:
-                c = ncell[k] - 1
-            cidx[p, k] = c
-        cell_of[p] = (cidx[p, 0] * n1 + cidx[p, 1]) * n2 + cidx[p, 2]
-    start = np.zeros(ntot + 1, dtype=np.int64)
-    for p in range(n):
-        start[cell_of[p] + 1] += 1
-    for c in range(ntot):
-        start[c + 1] += start[c]
-    fill = start[:-1].copy()
-    order = np.empty(n, dtype=np.int64)
-    for p in range(n):
-        c = cell_of[p]
-        order[fill[c]] = p
-        fill[c] += 1
+    cidx, start, order = sort_into_cells(s, periodic, ncell, lo, span)
     cap = 8 * n + 16
     out_i = np.empty(cap, dtype=np.int64)
     out_j = np.empty(cap, dtype=np.int64)

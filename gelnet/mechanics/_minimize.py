@@ -95,22 +95,12 @@ def _stiffness(terms, amax):
 
 def _pairs(x, box, radii, gap):
     """Pairs i < j with surface gap <= gap (serial numba cell list, minimum image in the frame's box)."""
+    from ..topology._contact_kernels import cell_grid
     from ._fire_kernels import neighbor_pairs
 
     s = box.fractional(x)
     periodic = np.asarray(box.periodic, dtype=np.bool_)
-    lo, span = np.full(3, -0.5), np.ones(3)
-    for k in range(3):
-        if not periodic[k]:
-            a, b = (float(s[:, k].min()), float(s[:, k].max()))
-            pad = max(1e-9, 1e-9 * abs(b - a))
-            lo[k], span[k] = a - pad, (b - a) + 2 * pad
-    # cells at least rcut thick along each axis (perpendicular widths of the possibly tilted cell)
-    rcut = 2.0 * float(radii.max()) + gap
-    widths = 1.0 / np.linalg.norm(np.asarray(box.inverse, dtype=np.float64), axis=1)
-    ncell = np.maximum(1, np.floor(span * widths / rcut)).astype(np.int64)
-    while np.prod(ncell) > max(8 * len(s), 27):
-        ncell = np.maximum(1, ncell // 2)
+    lo, span, ncell = cell_grid(s, box.matrix, periodic, 2.0 * float(radii.max()) + gap)
     return neighbor_pairs(
         np.ascontiguousarray(s), np.ascontiguousarray(box.matrix, dtype=np.float64), periodic, ncell, lo, span,
         np.ascontiguousarray(radii, dtype=np.float64), float(gap),

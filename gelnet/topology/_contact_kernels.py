@@ -166,17 +166,59 @@ def _fractional_setup(s, periodic):
     return lo, span
 
 
+def cell_grid(s, matrix, periodic, rcut):
+    """Fractional range (lo, span) and cell counts per axis, each cell at least ``rcut`` thick.
+
+    The thickness of a fractional slab along k is span_k * w_k with w_k = 1/|row k of M^{-1}|;
+    the cell count is bounded in very sparse open systems to keep memory linear in N.
+    """
+    periodic = np.asarray(periodic, dtype=np.bool_)
+    lo, span = _fractional_setup(s, periodic)
+    widths = 1.0 / np.linalg.norm(np.linalg.inv(matrix), axis=1)
+    ncell = np.maximum(1, np.floor(span * widths / rcut)).astype(np.int64)
+    while np.prod(ncell) > max(8 * len(s), 27):
+        ncell = np.maximum(1, ncell // 2)
+    return lo, span, ncell
+
+
+@nb.njit(cache=True, nogil=True)
+def sort_into_cells(s, periodic, ncell, lo, span):
+    """Serial binning: per-particle cell coordinates (N, 3), cell start offsets and particles in cell order."""
+    n = s.shape[0]
+    n1, n2 = ncell[1], ncell[2]
+    ntot = ncell[0] * n1 * n2
+    cidx = np.empty((n, 3), dtype=np.int64)
+    cell_of = np.empty(n, dtype=np.int64)
+    for p in range(n):
+        for k in range(3):
+            u = (s[p, k] - lo[k]) / span[k]
+            if periodic[k]:
+                u -= np.floor(u)
+            c = np.int64(u * ncell[k])
+            if c < 0:
+                c = 0
+            if c >= ncell[k]:
+                c = ncell[k] - 1
+            cidx[p, k] = c
+        cell_of[p] = (cidx[p, 0] * n1 + cidx[p, 1]) * n2 + cidx[p, 2]
+    start = np.zeros(ntot + 1, dtype=np.int64)
+    for p in range(n):
+        start[cell_of[p] + 1] += 1
+    for c in range(ntot):
+        start[c + 1] += start[c]
+    fill = start[:-1].copy()
+    order = np.empty(n, dtype=np.int64)
+    for p in range(n):
+        c = cell_of[p]
+        order[fill[c]] = p
+        fill[c] += 1
+    return cidx, start, order
+
+
 def cell_list_contacts(s, matrix, periodic, radii, delta, rcut):
     """Contacts with h <= delta from a numba cell list. Returns i, j, vectors, h (unsorted within rows)."""
     periodic = np.asarray(periodic, dtype=np.bool_)
-    lo, span = _fractional_setup(s, periodic)
-    # thickness of a fractional slab along k is span_k * w_k where w_k = 1/|row k of M^{-1}|
-    inv = np.linalg.inv(matrix)
-    widths = 1.0 / np.linalg.norm(inv, axis=1)
-    ncell = np.maximum(1, np.floor(span * widths / rcut)).astype(np.int64)
-    # bound the cell count in very sparse open systems to keep memory linear in N
-    while np.prod(ncell) > max(8 * len(s), 27):
-        ncell = np.maximum(1, ncell // 2)
+    lo, span, ncell = cell_grid(s, matrix, periodic, rcut)
     kern = _kernels()["cell_pairs"]
     # fresh writable C-contiguous copies: numba compiles (and caches) one specialisation per array layout and
     # read-only flag, so always passing the same kind keeps a single cached kernel

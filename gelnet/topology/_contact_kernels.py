@@ -26,36 +26,8 @@ def _minimg(d, periodic):
 @nb.njit(cache=True, parallel=True, nogil=True)
 def cell_pairs(s, matrix, periodic, ncell, lo, span, rcut, radii, delta):
     n = s.shape[0]
-    cell_of = np.empty(n, dtype=np.int64)
     n0, n1, n2 = ncell[0], ncell[1], ncell[2]
-    ntot = n0 * n1 * n2
-    # cell coordinates per particle
-    cidx = np.empty((n, 3), dtype=np.int64)
-    for p in nb.prange(n):
-        for k in range(3):
-            u = (s[p, k] - lo[k]) / span[k]
-            if periodic[k]:
-                u -= np.floor(u)
-            c = np.int64(u * ncell[k])
-            if c < 0:
-                c = 0
-            if c >= ncell[k]:
-                c = ncell[k] - 1
-            cidx[p, k] = c
-        cell_of[p] = (cidx[p, 0] * n1 + cidx[p, 1]) * n2 + cidx[p, 2]
-    # counting sort of particles by cell
-    counts = np.zeros(ntot + 1, dtype=np.int64)
-    for p in range(n):
-        counts[cell_of[p] + 1] += 1
-    for c in range(ntot):
-        counts[c + 1] += counts[c]
-    start = counts.copy()
-    order = np.empty(n, dtype=np.int64)
-    fill = counts[:-1].copy()
-    for p in range(n):
-        c = cell_of[p]
-        order[fill[c]] = p
-        fill[c] += 1
+    cidx, start, order = sort_into_cells(s, periodic, ncell, lo, span)
     # particle data in cell order, for memory locality in the pair loop
     ss = np.empty((n, 3), dtype=np.float64)
     rs = np.empty(n, dtype=np.float64)

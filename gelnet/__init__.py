@@ -11,6 +11,7 @@ Subpackages (imported on first use, so ``import gelnet`` is cheap):
 - :mod:`gelnet.mechanics` -- potentials, Born and non-affine moduli, minimisation
 - :mod:`gelnet.yielding` -- bond survival, D2min, fabric tensor, stress-strain
 - :mod:`gelnet.sim` -- reference CM-DPD simulation runner
+- :mod:`gelnet.datasets` -- the demo gel, shipped
 """
 
 from __future__ import annotations
@@ -22,10 +23,10 @@ from ._version import __version__
 from .box import Box
 from .frame import Frame
 
-__all__ = ["Box", "Frame", "errors", "__version__", "io", "topology", "mechanics", "yielding", "sim",
+__all__ = ["Box", "Frame", "errors", "__version__", "io", "topology", "mechanics", "yielding", "sim", "datasets",
            "analyze", "analyze_frames", "analyze_many", "Analysis", "distributed_edge_betweenness"]
 
-_SUBPACKAGES = {"io", "topology", "mechanics", "yielding", "sim", "cli"}
+_SUBPACKAGES = {"io", "topology", "mechanics", "yielding", "sim", "cli", "datasets"}
 
 
 _LAZY = {"analyze": "._analyze", "analyze_frames": "._analyze", "analyze_many": "._analyze", "Analysis": "._analyze",

@@ -15,8 +15,17 @@ __all__ = ["write_text", "write_table"]
 def _temp_beside(path: Path) -> str:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    # mkstemp creates the file 0600; give it the permissions a plain open() would (0666 less the umask), so
+    # results written atomically are as readable as any other output (shared group folders on clusters).
+    os.fchmod(fd, 0o666 & ~_umask())
     os.close(fd)
     return tmp
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def write_text(path, text: str) -> None:

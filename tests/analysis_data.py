@@ -2,6 +2,8 @@
 
 ``small_gel(n, seed)``: a gel-like frame from benchmarks/gelgen.py (sticky tetrahedral
 aggregation; strands of tetrahedra, junctions, a heavy EBC tail).
+``gelnet.datasets.demo_gel()``: the README demo's simulated gel (1990 bimodal colloids), the gel the
+end-to-end tests run on (``analyzed_dir(..., source="demo")``).
 ``sheared_trajectory(path, frame, seed)``: that frame under a growing affine xy shear with
 non-affine noise, bonds that open progressively, and a logged stress with an overshoot,
 written with gelnet.io.write_gsd (HOOMD schema, strain and stress in the log).
@@ -66,8 +68,12 @@ def cache_dir(tmp_path_factory):
     return d
 
 
-def analyzed_dir(tmp_path_factory, name: str, *, n: int = 300, seed: int | None = None, large_fraction=None):
+def analyzed_dir(tmp_path_factory, name: str, *, n: int = 300, seed: int | None = None, large_fraction=None,
+                 source: str = "gelgen"):
     """Write a sheared trajectory of a small gel and run ``gelnet analyze`` on it (all classes, yielding).
+
+    ``source="gelgen"``: a synthetic ``n``-particle gel from benchmarks/gelgen.py; ``source="demo"``: the
+    simulated demo gel shipped as ``gelnet.datasets.demo_gel()`` (``n`` and ``large_fraction`` ignored).
 
     Returns (trajectory path, output dir, the gel frame). Reuses the directory when called twice.
     """
@@ -76,14 +82,17 @@ def analyzed_dir(tmp_path_factory, name: str, *, n: int = 300, seed: int | None 
     from gelnet.cli import main
 
     seed = SESSION_SEED if seed is None else seed
-    base = tmp_path_factory.getbasetemp() / f"analysis-{name}-{seed}"
+    base = tmp_path_factory.getbasetemp() / f"analysis-{name}-{source}-{seed}"
     traj, out = base / "sheared.gsd", base / "out"
     if not (out / "summary.json").exists():
         base.mkdir(parents=True, exist_ok=True)
-        from gelgen import gel_frame
+        if source == "demo":
+            frame = gelnet.datasets.demo_gel()
+        else:
+            from gelgen import gel_frame
 
-        kw = {} if large_fraction is None else {"large_fraction": large_fraction}
-        frame = gel_frame(n, seed=seed, **kw)
+            kw = {} if large_fraction is None else {"large_fraction": large_fraction}
+            frame = gel_frame(n, seed=seed, **kw)
         sheared_trajectory(traj, frame, seed=seed)
         rc = main(["analyze", str(traj), "--out", str(out), "--reference", "0", "--seed", str(seed),
                    "--cluster-options", json.dumps(FAST_CLUSTERS), "--cache", str(cache_dir(tmp_path_factory)),

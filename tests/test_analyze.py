@@ -17,9 +17,11 @@ BOND_COLUMNS = ["i", "j", "kind", "h", "in_tetrahedron", "in_bipyramid", "ebc", 
                 "bridge", "G_A", "G_NA"]
 
 
-@pytest.fixture(scope="module")
-def run(tmp_path_factory):
-    return analyzed_dir(tmp_path_factory, "bimodal")
+@pytest.fixture(scope="module", params=["gelgen", "demo"])
+def run(request, tmp_path_factory):
+    """A sheared trajectory of a gel, analysed by `gelnet analyze` with every class and yielding:
+    a 300-particle synthetic gel (gelgen) and the README demo's simulated 1990-particle gel."""
+    return analyzed_dir(tmp_path_factory, "bimodal", source=request.param)
 
 
 @pytest.fixture(scope="module")

@@ -12,7 +12,7 @@ from gelnet.report import plot_composition, plot_ebc_ccdf, plot_fabric, plot_mod
 
 @pytest.fixture(scope="module")
 def dirs(tmp_path_factory):
-    _, a, _ = analyzed_dir(tmp_path_factory, "bimodal")
+    _, a, _ = analyzed_dir(tmp_path_factory, "bimodal", source="demo")   # the README demo's simulated gel
     _, b, _ = analyzed_dir(tmp_path_factory, "monomodal", n=250, large_fraction=0.0)
     return a, b
 

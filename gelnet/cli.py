@@ -9,6 +9,8 @@ Subcommands:
   ``--reference``) of one frame: bonds.csv/.parquet, summary.json, labels.gsd (:func:`gelnet.analyze`).
 - ``gelnet report DIR [DIR ...] --out OUT``: the paper's figures as PNG and an HTML page.
 - ``gelnet demo``: make the small demo gel and analyse it (the README's first command).
+- ``gelnet selftest [--engine embedded|lammps|hoomd] [--quick]``: an engine's pair forces against the CM-DPD
+  formulas and a small gel run (exit 0 pass, 1 fail, 2 engine not available).
 
 Exit codes: 0 success, 1 a gelnet error (bad input, unreadable file; one line on
 stderr), 2 bad command-line usage.
@@ -183,6 +185,13 @@ def _cmd_simulate(args, rest) -> int:
     return int(main_simulate(rest) or 0)
 
 
+def _cmd_selftest(args) -> int:
+    """``gelnet selftest``: exit 0 pass, 1 a check failed, 2 the engine is not available here."""
+    from .sim._selftest import selftest
+
+    return int(selftest(args.engine, quick=args.quick).exit_code)
+
+
 def _cmd_demo(args) -> int:
     from . import io
 
@@ -257,6 +266,10 @@ def _parser() -> argparse.ArgumentParser:
 
     sub.add_parser("simulate", help="run a simulation scene (gelnet simulate --help)", add_help=False)
 
+    p = sub.add_parser("selftest", help="check an engine's forces against the CM-DPD formulas and run a small gel")
+    p.add_argument("--engine", default="embedded", choices=("embedded", "lammps", "hoomd"))
+    p.add_argument("--quick", action="store_true", help="a smaller, shorter smoke run")
+
     p = sub.add_parser("demo", help="make the small demo gel and analyse it")
     p.add_argument("--out", default="gelnet-demo", help="output directory (default ./gelnet-demo)")
     p.add_argument("--seed", type=int, default=0)
@@ -280,7 +293,7 @@ def main(argv: list[str] | None = None) -> int:
             ap.print_help()
             return 2
         handler = {"info": _cmd_info, "contacts": _cmd_contacts, "analyze": _cmd_analyze, "report": _cmd_report,
-                   "demo": _cmd_demo}[args.command]
+                   "demo": _cmd_demo, "selftest": _cmd_selftest}[args.command]
         handler = (lambda h: (lambda: h(args)))(handler)
     try:
         return handler()

@@ -24,6 +24,7 @@ from ._scene import (
     shear_rate_to_mason,
 )
 from ._analysis import GelSummary, gel_summary
+from ._selftest import SelftestResult, selftest
 
 __all__ = [
     "GelSummary",
@@ -35,6 +36,7 @@ __all__ = [
     "Scene",
     "Shear",
     "SimulationError",
+    "SelftestResult",
     "SimulationResult",
     "Stage",
     "System",
@@ -46,6 +48,7 @@ __all__ = [
     "mason_to_shear_rate",
     "random_placement",
     "run",
+    "selftest",
     "shear_rate_to_mason",
     "stages",
 ]

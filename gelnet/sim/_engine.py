@@ -8,6 +8,7 @@ import os
 import sys
 import time
 import warnings
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -22,12 +23,13 @@ from ._kernels_meta import (
 from ._scene import ENGINES, Scene, load_scene
 
 __all__ = ["run", "SimulationResult", "SimulationError", "Stage", "stages", "build_system", "pair_table",
-           "contact_stability"]
+           "contact_stability", "pair_forces_on"]
 
 CHECKPOINT = "checkpoint.npz"
 SCENE_FILE = "scene.toml"
 STATUS_FILE = "run.json"
 SKIN = 0.4
+SKIN_EXPLICIT = 0.25
 _CHECKPOINT_VERSION = 1
 
 
@@ -148,6 +150,83 @@ def pair_table(scene: Scene, stage: Stage) -> tuple[np.ndarray, np.ndarray]:
     return tab, prm
 
 
+def pair_forces_on(scene: Scene, stage: Stage, pos: np.ndarray, typ: np.ndarray, box, *,
+                   vel: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    r"""Deterministic pair forces of the embedded engine for ``scene``'s force law in ``stage`` on one configuration.
+
+    The reference the other engines are checked against (docs/sim.md): the same numba kernels as
+    the engine (pair list, CM-DPD pair law), with the random pair noise switched off (its amplitude uses
+    kT = 0; the DPD repulsion keeps A = 25 kT of the stage) and no one-body Langevin terms.
+
+    Parameters
+    ----------
+    scene : Scene
+    stage : Stage
+        One of :func:`stages` (D0, kappa, kT, shear rate).
+    pos : (N, 3) float array
+        Positions in ``box`` (periodic; any image: minimum images are taken).
+    typ : (N,) int array
+        Type ids in the engine's order: 0 = S, 1 = L, 2 = W (solvent bead), as :func:`build_system`.
+    box : gelnet.Box
+        Periodic box, at most an xy tilt (Lees-Edwards); xz = yz = 0.
+    vel : (N, 3) float array or None
+        Velocities (None: zero) for the dissipative terms; under shear (``stage.rate``) the image of j across a
+        y face moves with v_j + n_y rate L_y x (Lees-Edwards with velocity remap).
+
+    Returns
+    -------
+    forces : (N, 3) float64
+        Conservative + contact + dissipative (DPD, lubrication) pair forces on each particle.
+    virial : (6,) float64
+        sum over pairs of r_ij,a F_ij,b in HOOMD order xx, xy, xz, yy, yz, zz (not divided by V).
+
+    Notes
+    -----
+    Cost O(N) (cell list, then one pass over the pairs). The result does not depend on numba's thread count.
+
+    Examples
+    --------
+    >>> sc = gs.load_scene("demo")                                          # doctest: +SKIP
+    >>> f, w = pair_forces_on(sc, stages(sc)[1], pos, typ, gelnet.Box.cube(sc.system.L))  # doctest: +SKIP
+    """
+    from .. import _validation as V
+    from ..errors import InvalidInputError
+    from . import _kernels as K
+
+    where = "gelnet.sim._engine.pair_forces_on"
+    sysd = build_system(scene)
+    a_type = np.asarray(sysd["a_type"], dtype=np.float64)
+    pos = np.ascontiguousarray(V.check_array(pos, "pos", where, dtype=np.float64, shape=(None, 3)))
+    n = len(pos)
+    typ = np.ascontiguousarray(np.asarray(typ), dtype=np.int64)
+    if typ.shape != (n,) or (n and (typ.min() < 0 or typ.max() >= len(a_type))):
+        raise InvalidInputError(
+            f"The 'typ' parameter of {where} must be {n} type ids in 0..{len(a_type) - 1} "
+            f"({', '.join(sysd['types'])}). Got shape {typ.shape}"
+            + (f", ids {typ.min()}..{typ.max()}" if typ.size else "") + " instead."
+        )
+    if vel is None:
+        vel = np.zeros((n, 3))
+    else:
+        vel = np.ascontiguousarray(V.check_array(vel, "vel", where, dtype=np.float64, shape=(n, 3)))
+    if getattr(box, "xz", 0.0) != 0.0 or getattr(box, "yz", 0.0) != 0.0 or not all(box.periodic):
+        raise InvalidInputError(
+            f"The 'box' parameter of {where} must be periodic with at most an xy tilt. Got {box!r} instead."
+        )
+    b = np.array([box.Lx, box.Ly, box.Lz, box.xy], dtype=np.float64)
+    tab, prm = pair_table(scene, stage)
+    prm = prm.copy()
+    prm[P_KT] = 0.0  # the noise amplitude only: A, gamma, mu are set from the stage's kT in the table
+    radii = a_type[typ]
+    skin = 0.1
+    with _engine_threads(n):
+        pi, pj = K.build_pairs(pos, typ, radii, b, tab, skin)
+        force = np.zeros((n, 3))
+        virial = np.zeros(6)
+        K.pair_forces(pos, vel, typ, radii, pi, pj, b, tab, prm, 0, 0, force, virial, float(stage.rate))
+    return force, virial
+
+
 @dataclass(frozen=True)
 class SimulationResult:
     """What a finished run produced.
@@ -233,7 +312,11 @@ class _Run:
         self.pi = self.pj = None
         self.tab = self.prm = None
         self.zeta = None
-        self.skin = SKIN
+        # beads move ~10x faster than colloids and dominate the pair count, which grows as (r_c + skin)^3:
+        # a thinner skin for the explicit solvent (measured optimum 0.2-0.3 at rho = 3, L = 15)
+        self.base_skin = SKIN_EXPLICIT if scene.fidelity == "explicit" else SKIN
+        self.tuner = _ThreadTuner()
+        self.skin = self.base_skin
         self.gsd = self.log = None
         self.last_frame_step = -1
         self.last_log_step = -1
@@ -284,26 +367,52 @@ class _Run:
         K = self._k()
         self.tab, self.prm = pair_table(self.scene, st)
         self.zeta = self.stage_zeta()
-        self.skin = stage_skin(st, self.dt, self.box[1])
+        self.skin = stage_skin(st, self.dt, self.box[1], base=self.base_skin)
         old_rate = self.state[1]
         if st.rate != old_rate:
             # the implicit solvent is taken to be in steady shear from the start: add the affine profile
             self.vel[:, 0] += (st.rate - old_rate) * self.pos[:, 1]
         self.state[1] = st.rate
-        self.pi, self.pj = K.build_pairs(self.pos, self.sysd["typ"], self.sysd["radii"], self.box, self.tab, self.skin)
-        self.disp[:] = 0.0
-        self.state[2] = self.state[0]
-        self.state[4] = K.compute_forces(self.pos, self.vel, self.sysd["typ"], self.sysd["radii"], self.zeta,
-                                         self.pi, self.pj, self.box, self.tab, self.prm, st.rate, self.seed,
-                                         self.step, self.force, self.virial)
+        with _engine_threads(self.n):
+            self.pi, self.pj = K.build_pairs(self.pos, self.sysd["typ"], self.sysd["radii"], self.box, self.tab,
+                                             self.skin)
+            self.disp[:] = 0.0
+            self.state[2] = self.state[0]
+            self.state[4] = K.compute_forces(self.pos, self.vel, self.sysd["typ"], self.sysd["radii"], self.zeta,
+                                             self.pi, self.pj, self.box, self.tab, self.prm, st.rate, self.seed,
+                                             self.step, self.force, self.virial)
 
-    def advance(self, nsteps):
+    def _steps(self, nsteps):
         K = self._k()
         s = self.sysd
-        self.pi, self.pj = K.run_steps(self.pos, self.vel, self.force, self.image, s["typ"], s["radii"], s["mass"],
-                                       self.zeta, self.pi, self.pj, self.disp, self.box, self.tab, self.prm,
-                                       self.state, self.seed, self.step, nsteps, self.skin, self.virial)
+        self.pi, self.pj = K.run_steps(self.pos, self.vel, self.force, self.image, s["typ"], s["radii"],
+                                       s["mass"], self.zeta, self.pi, self.pj, self.disp, self.box, self.tab,
+                                       self.prm, self.state, self.seed, self.step, nsteps, self.skin, self.virial)
         self.step += nsteps
+
+    def advance(self, nsteps):
+        import numba
+
+        kmax = numba.get_num_threads()
+        if kmax == 1 or self.n < PARALLEL_MIN_PARTICLES or not ADAPTIVE_THREADS:
+            with _engine_threads(self.n):
+                self._steps(nsteps)
+        else:
+            # results do not depend on the thread count, so the engine may pick, slice by slice, whichever of
+            # 1 and kmax threads runs faster on this machine now (on a loaded machine a thread that is
+            # descheduled stalls every step; one thread then wins)
+            tuner = self.tuner
+            end = self.step + nsteps
+            try:
+                while self.step < end:
+                    k = tuner.pick(kmax)
+                    m = min(end - self.step, tuner.slice_steps(k))
+                    numba.set_num_threads(k)
+                    t0 = time.perf_counter()
+                    self._steps(m)
+                    tuner.record(k, (time.perf_counter() - t0) / m)
+            finally:
+                numba.set_num_threads(kmax)
         if not np.all(np.isfinite(self.pos[:4])) or not np.isfinite(self.state[4]):
             raise SimulationError(
                 f"The integration became unstable at step {self.step} (non-finite positions or energy). "
@@ -406,7 +515,7 @@ class _Run:
         if self.stage_index < len(self.stages):
             self.tab, self.prm = pair_table(self.scene, self.stages[self.stage_index])
             self.zeta = self.stage_zeta()
-            self.skin = stage_skin(self.stages[self.stage_index], self.dt, self.box[1])
+            self.skin = stage_skin(self.stages[self.stage_index], self.dt, self.box[1], base=self.base_skin)
 
     # -------------------------------------------------------------- main loop
     def loop(self, *, entered: bool, kill_at=None):
@@ -452,15 +561,79 @@ class _Run:
         return time.perf_counter() - t0, self.step - step0
 
 
-def stage_skin(stage: Stage, dt: float, Ly: float) -> float:
-    """Pair-list skin: 0.4 a_S at rest; under shear wide enough for ~20 steps of image sliding (<= 1.5 a_S).
+def stage_skin(stage: Stage, dt: float, Ly: float, *, base: float = SKIN) -> float:
+    """Pair-list skin: ``base`` (0.4 a_S; 0.25 for the explicit solvent) at rest; under shear wide enough for ~20
+    steps of image sliding (<= 1.5 a_S).
 
     Across the y faces images slide by rate * dt * Ly per step, which forces a rebuild every skin / (rate dt Ly)
     steps; a wider skin costs more pairs per force call but far fewer rebuilds.
     """
     if stage.rate == 0:
-        return SKIN
-    return float(min(1.5, max(SKIN, 20 * abs(stage.rate) * dt * Ly)))
+        return base
+    return float(min(1.5, max(base, 20 * abs(stage.rate) * dt * Ly)))
+
+
+#: below this many particles the engine runs on one thread whatever numba's thread count: a step of a small
+#: system is too short to pay for waking threads three times (and on a loaded machine a descheduled thread
+#: stalls every step). Results do not depend on the thread count either way.
+PARALLEL_MIN_PARTICLES = 5000
+
+
+#: let the engine choose between 1 thread and numba's thread count by measuring (see :class:`_ThreadTuner`)
+ADAPTIVE_THREADS = True
+
+
+class _ThreadTuner:
+    """Per-step wall times of 1 and k threads (running means); picks the faster, re-probes the other now and then.
+
+    Slices last ~0.25 s; the first slice of each thread count is not recorded (it may include compilation).
+    """
+
+    PROBE_EVERY = 16
+    SLICE_S = 0.25
+
+    def __init__(self):
+        self.est = {}
+        self.seen = set()
+        self.n = 0
+
+    def pick(self, kmax):
+        self.n += 1
+        for k in (kmax, 1):
+            if k not in self.est:
+                return k
+        best = min((kmax, 1), key=lambda k: self.est[k])
+        if self.n % self.PROBE_EVERY == 0:
+            return 1 if best == kmax else kmax
+        return best
+
+    def slice_steps(self, k):
+        if not self.est:
+            return 10
+        t = self.est.get(k, max(self.est.values()))
+        return int(max(5, min(5000, self.SLICE_S / t)))
+
+    def record(self, k, t):
+        if k not in self.seen:
+            self.seen.add(k)
+            return
+        self.est[k] = t if k not in self.est else 0.5 * (self.est[k] + t)
+
+
+@contextmanager
+def _engine_threads(n: int):
+    """numba's thread count for a system of ``n`` particles (see :data:`PARALLEL_MIN_PARTICLES`)."""
+    import numba
+
+    k = numba.get_num_threads()
+    if k > 1 and n < PARALLEL_MIN_PARTICLES:
+        numba.set_num_threads(1)
+        try:
+            yield
+        finally:
+            numba.set_num_threads(k)
+    else:
+        yield
 
 
 def _next_multiple(step, period):
@@ -567,8 +740,11 @@ def run(scene, *, engine: str | None = None, out=None, resume: bool = False, pro
 
     Notes
     -----
-    Cost O(N) per step (Verlet pair list from a cell list). The force kernels are numba (compiled on
-    first use, cached on disk); their numpy twins in ``gelnet.sim._reference`` are the test references.
+    Cost O(N) per step (Verlet pair list from a multi-type cell list). The force kernels are numba
+    (compiled on first use, cached on disk) and multi-threaded (numba's thread count; one thread below
+    ``PARALLEL_MIN_PARTICLES``, and the faster of 1 and k threads as measured while running): the results are
+    bit-identical for any number of threads. Their numpy twins in ``gelnet.sim._reference`` are the test
+    references.
     Timings: docs/sim.md.
 
     Examples
@@ -579,6 +755,14 @@ def run(scene, *, engine: str | None = None, out=None, resume: bool = False, pro
     scene = load_scene(scene)
     engine = scene.engine if engine is None else engine
     check_choice(engine, "engine", "gelnet.sim.run", ENGINES)
+    if engine == "hoomd":
+        from ._hoomd import run_hoomd
+
+        return run_hoomd(scene, out=_default_out(scene) if out is None else out, resume=resume, progress=progress)
+    if engine == "lammps":
+        from ._lammps import run_lammps
+
+        return run_lammps(scene, out=out, resume=resume, progress=progress, _kill_at=_kill_at)
     if engine != "embedded":
         raise MissingDependencyError(
             f"The {engine!r} engine is not available in this version of gelnet (planned: see docs/sim.md, "

@@ -2,7 +2,8 @@
 
 Every function over a trajectory takes a path, a :class:`gelnet.io.Trajectory` or a
 sequence of :class:`~gelnet.Frame` objects; a frame selection (``start/stop/step`` or
-``frames``); ``backend="serial" | "processes" | "dask"`` with ``n_jobs``; and
+``frames``); ``backend="serial" | "processes" | "dask"`` with ``n_jobs``, or a reusable
+:class:`FramePool` of warm worker processes (``backend=pool``); and
 ``progress=True`` for a progress bar. Particles are matched across frames by id, and
 displacements and separations are Lees-Edwards-correct through any number of tilt flips.
 See docs/yielding.md.
@@ -18,6 +19,7 @@ from ._bonds import (
     fabric_tensor,
     shear_plane_angle,
 )
+from .._trajectory_analysis import FramePool
 from ._classes import particle_classes, resolve_classes
 from ._d2min import D2minResult, D2minSeries, d2min, d2min_series
 from ._kinematics import accumulated_strain, affine_map, displacements, pair_separations, unwrap_tilt
@@ -27,6 +29,7 @@ __all__ = [
     "BondBreaks",
     "D2minResult",
     "D2minSeries",
+    "FramePool",
     "Overshoot",
     "accumulated_strain",
     "affine_map",

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._trajectory_analysis import aligned, as_source, map_frames, match_ids, select_frames
+from .._trajectory_analysis import FramePool, aligned, as_source, map_frames, match_ids, select_frames
 from .._validation import check_array, check_choice, check_float, check_int
 from ..errors import EmptyNetworkError, InvalidInputError
 from ..frame import Frame
@@ -233,14 +233,19 @@ class BondBreaks:
         """The tidy survival table (see :func:`bond_survival`)."""
         import pandas as pd
 
+        # per class, counts over all frames at once (columns of the (F, n_bonds) histories)
+        counts = {name: np.count_nonzero(self.broken[:, m], axis=1) for name, m in self.classes.items()}
+        if track_reformation:
+            now = {name: np.count_nonzero(self.state_broken[:, m], axis=1) for name, m in self.classes.items()}
+        sizes = {name: int(np.count_nonzero(m)) for name, m in self.classes.items()}
         recs = []
         for f in range(len(self.frames)):
-            for name, m in self.classes.items():
-                nb = int(m.sum())
-                nbroken = int(np.count_nonzero(self.broken[f] & m))
+            for name in self.classes:
+                nb = sizes[name]
+                nbroken = int(counts[name][f])
                 row = [int(self.frames[f]), float(self.strain[f]), name, nb, nbroken, nbroken / nb if nb else np.nan]
                 if track_reformation:
-                    nstate = int(np.count_nonzero(self.state_broken[f] & m))
+                    nstate = int(now[name][f])
                     nref = nbroken - nstate
                     row += [nstate / nb if nb else np.nan, nref, nref / nb if nb else np.nan]
                 recs.append(row)
@@ -270,7 +275,7 @@ def bond_breaks(
     strain_key: str | None = None,
     shear_rate: float | None = None,
     lattice: str = "box",
-    backend: str = "serial",
+    backend: str | FramePool = "serial",
     n_jobs: int | None = None,
     progress: bool = False,
     open_options: dict | None = None,
@@ -309,11 +314,12 @@ def bond_breaks(
     finally:
         src.close()
     nb = network.n_bonds
-    above = np.stack([np.unpackbits(o["above"], count=nb).astype(bool) for o in out])
-    broken = np.logical_or.accumulate(above, axis=0)
+    packed = np.stack([o["above"] for o in out])  # (F, ceil(nb / 8)) uint8: the cumulative OR runs on packed bits
+    broken = np.unpackbits(np.bitwise_or.accumulate(packed, axis=0), axis=1, count=nb).view(bool)
     nref = np.zeros(nb, dtype=np.int64)
     if track_reformation:
-        below = np.stack([np.unpackbits(o["below"], count=nb).astype(bool) for o in out])
+        above = np.unpackbits(packed, axis=1, count=nb).view(bool)
+        below = np.unpackbits(np.stack([o["below"] for o in out]), axis=1, count=nb).view(bool)
         state = np.zeros_like(above)
         cur = np.zeros(nb, dtype=bool)
         for f in range(len(idx)):
@@ -323,7 +329,8 @@ def bond_breaks(
             state[f] = cur
     else:
         state = broken
-    first = np.where(broken.any(axis=0), np.argmax(broken, axis=0), -1)
+    n_broken = np.count_nonzero(broken, axis=0)  # broken is monotone in time: it starts at frame F - n_broken
+    first = np.where(n_broken > 0, len(idx) - n_broken, -1)
     strain_arr = np.array([dgam[int(k)] for k in idx])
     bframe = np.where(first >= 0, idx[np.maximum(first, 0)], -1)
     bstrain = np.where(first >= 0, strain_arr[np.maximum(first, 0)], np.nan)
@@ -349,7 +356,7 @@ def bond_survival(
     strain_key: str | None = None,
     shear_rate: float | None = None,
     lattice: str = "box",
-    backend: str = "serial",
+    backend: str | FramePool = "serial",
     n_jobs: int | None = None,
     progress: bool = False,
     open_options: dict | None = None,
@@ -387,8 +394,13 @@ def bond_survival(
         Strain source; the reported strain is relative to the reference frame.
     strain_key, shear_rate, lattice :
         See :func:`gelnet.yielding.displacements`.
-    backend, n_jobs, progress, open_options :
-        See :func:`gelnet._trajectory_analysis.map_frames`.
+    backend : {"serial", "processes", "dask"} or FramePool
+        ``"processes"``: a fresh pool of ``n_jobs`` workers for this call; a
+        :class:`~gelnet.yielding.FramePool`: its warm workers (reuse one across
+        analyses). See :func:`gelnet._trajectory_analysis.map_frames`.
+    n_jobs, progress, open_options :
+        Worker processes for "processes"; a tqdm progress bar; reader options when
+        ``trajectory`` is a path.
 
     Returns
     -------
@@ -437,7 +449,7 @@ def bond_orientation(
     strain_key: str | None = None,
     shear_rate: float | None = None,
     lattice: str = "box",
-    backend: str = "serial",
+    backend: str | FramePool = "serial",
     n_jobs: int | None = None,
     progress: bool = False,
     open_options: dict | None = None,
@@ -503,7 +515,7 @@ def bond_strain(
     strain_key: str | None = None,
     shear_rate: float | None = None,
     lattice: str = "box",
-    backend: str = "serial",
+    backend: str | FramePool = "serial",
     n_jobs: int | None = None,
     progress: bool = False,
     open_options: dict | None = None,

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._trajectory_analysis import aligned, as_source, map_frames, match_ids, select_frames
+from .._trajectory_analysis import FramePool, aligned, as_source, map_frames, match_ids, select_frames
 from .._validation import check_choice, check_float, check_int
 from ..errors import BoxTooSmallError, InvalidInputError
 from ..frame import Frame, as_frame, require_particles
@@ -304,7 +304,7 @@ def d2min_series(
     max_condition: float = 1e8,
     method: str = "numba",
     keep_values: bool = False,
-    backend: str = "serial",
+    backend: str | FramePool = "serial",
     n_jobs: int | None = None,
     progress: bool = False,
     open_options: dict | None = None,
@@ -336,8 +336,12 @@ def d2min_series(
         Per-frame implementation (see :func:`d2min`).
     keep_values : bool
         Keep the (F, N) per-particle values.
-    backend, n_jobs, progress :
-        See :func:`gelnet._trajectory_analysis.map_frames`.
+    backend : {"serial", "processes", "dask"} or FramePool
+        ``"processes"``: a fresh pool of ``n_jobs`` workers for this call; a
+        :class:`FramePool`: its warm workers (reuse one across analyses). See
+        :func:`gelnet._trajectory_analysis.map_frames`.
+    n_jobs, progress :
+        Worker processes for "processes"; a tqdm progress bar.
     open_options : mapping, optional
         Reader options when ``trajectory`` is a path.
 

@@ -146,8 +146,6 @@ def test_existing_run_is_not_overwritten(tmp_path):
         gs.run(sc, out=tmp_path / "r")
     with pytest.raises(gs.SimulationError, match="holds run"):
         gs.run(sc.replace(**{"protocol.seed": 99}), out=tmp_path / "r", resume=True)
-    with pytest.raises(gelnet.errors.MissingDependencyError, match="not available"):
-        gs.run(sc, out=tmp_path / "x", engine="lammps")
 
 
 def test_output_is_hoomd_schema_and_scene_is_written(tmp_path):
@@ -263,7 +261,7 @@ def test_pair_list_stays_complete_through_shear_and_flips(tmp_path, seed):
     s = build_system(sc)
     with np.load(res.directory / "checkpoint.npz") as ck:
         assert ck["state"][5] >= 1  # at least one tilt flip happened
-        have = set(zip(ck["pi"].tolist(), ck["pj"].tolist()))
+        have = set(zip(np.minimum(ck["pi"], ck["pj"]).tolist(), np.maximum(ck["pi"], ck["pj"]).tolist()))
         i, j = R.build_pairs(ck["pos"], s["typ"], s["radii"], ck["box"], tab, 0.0)
     need = set(zip(i.tolist(), j.tolist()))
     assert need and need <= have

@@ -209,7 +209,9 @@ def test_numba_pair_forces_match_reference(seed, explicit):
     pos[:, 0] += box[3] * pos[:, 1]
     pi, pj = K.build_pairs(pos, typ, radii, box, tab, 0.3)
     ri, rj = R.build_pairs(pos, typ, radii, box, tab, 0.3)
-    assert sorted(zip(pi, pj)) == sorted(zip(ri, rj))
+    # the numba list holds (finder, partner) grouped by finder; the reference (i < j): compare unordered pairs
+    assert np.all(np.diff(pi) >= 0)
+    assert sorted(zip(np.minimum(pi, pj), np.maximum(pi, pj))) == sorted(zip(ri, rj))
     f1, f2 = np.zeros((n, 3)), np.zeros((n, 3))
     v1, v2 = np.zeros(6), np.zeros(6)
     rate = rng.uniform(-2, 2)

@@ -1,0 +1,837 @@
+"""The HOOMD-blue runner: a scene translated to HOOMD-blue 4.x-7.x objects, and run.
+
+Two layers:
+
+- :func:`hoomd_plan` (pure, no HOOMD needed): Scene -> :class:`HoomdPlan`, every number HOOMD gets (rescaled
+  ``md.pair.DPD``, ``md.pair.Morse`` on the surface gap, a ``md.pair.Table`` for the stiff contact force, the
+  integration method per stage, the Lees-Edwards deformer), tested here against the CM-DPD formulas and
+  :func:`gelnet.sim._engine.pair_table`.
+- :func:`run_hoomd` and :func:`pair_forces_on` build the HOOMD objects from a plan (``import hoomd`` happens
+  inside them, never on import of gelnet).
+
+The HOOMD API used here was read from the glotzerlab/hoomd-blue sources (cited next to each call):
+
+- ``hoomd/md/pair/pair.py`` (v4.x, "Copyright 2009-2024"): ``DPD(nlist, kT, default_r_cut=None)`` with
+  ``params[(a, b)] = dict(A=, gamma=)`` and weight w = 1 - r/r_cut on the *centre* distance; ``Morse(nlist,
+  default_r_cut=None, default_r_on=0., mode='none')`` with ``params = dict(D0=, alpha=, r0=)``,
+  U = D0 [e^{-2 alpha (r - r0)} - 2 e^{-alpha (r - r0)}]; ``Table(nlist, default_r_cut=None)`` with
+  ``params = dict(r_min=, U=, F=)`` on ``numpy.linspace(r_min, r_cut, len(U), endpoint=False)``, linear
+  interpolation, zero force below r_min and above r_cut, ``r_cut = 0`` disables a pair.
+- ``hoomd/md/nlist.py`` (v4.x): ``Cell(buffer, exclusions=('bond',), ..., default_r_cut=0.0)``, ``Tree(buffer,
+  ...)`` (recommended for cutoff asymmetry > 2:1, as CM-DPD has: W-W 1, L-L 5).
+- ``hoomd/md/methods/methods.py`` (v4.x): ``ConstantVolume(filter, thermostat=None)`` (NVE with the DPD
+  thermostat), ``Langevin(filter, kT, tally_reservoir_energy=False, default_gamma=1.0, ...)`` with
+  ``gamma[type]``; drag -gamma v (towards v = 0, not towards a streaming profile).
+- ``hoomd/md/force.py`` (v4.x): ``Force.forces`` (N, 3) and ``Force.virials`` (N, 6: xx, xy, xz, yy, yz, zz)
+  in tag order, virials only when ``Simulation.always_compute_pressure`` is True.
+- ``hoomd/md/deformer.py`` (v7.2.0, PR #2122) ``LeesEdwardsBoxDeformer(shear_rate, max_tilt=0.5)`` passed as
+  ``hoomd.md.Integrator(dt=..., deformer=...)``; the trunk has it as ``hoomd/md/deform.py`` (2026) with the
+  same signature; a development branch had ``hoomd/md/box_deformer.py`` with ``max_xy_tilt`` and
+  ``Integrator.box_deformer``. All three are detected by feature (:func:`detect_features`).
+- ``hoomd/logging`` ``Logger.__setitem__(namespace, (callable, category))`` for custom loggables;
+  ``hoomd.write.GSD(trigger, filename, filter=..., mode=..., dynamic=..., logger=...)``.
+- The authors' modified build (PRO-CF group, "RHEOINF"/"PROCF2023" markers): ``EvaluatorPairDPDThermoDPDMorse.h``
+  with params ``A0, gamma, D0, alpha, r0, eta, f_contact, a1, a2, rcut`` (all on the surface gap h; solvent
+  must be type id 0 with diameter 1), exposed in Python as ``hoomd.md.pair.DPDMorse`` (its changelog).
+"""
+
+from __future__ import annotations
+
+import inspect
+import math
+import os
+import sys
+import time
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import GelnetWarning, MissingDependencyError
+from ._scene import Scene, load_scene
+
+__all__ = ["HoomdFeatures", "HoomdPlan", "StagePlan", "detect_features", "hoomd_plan", "contact_table",
+           "run_hoomd", "pair_forces_on", "INSTALL_HINT", "NO_LUBRICATION"]
+
+INSTALL_HINT = "HOOMD-blue is not on PyPI: conda install -c conda-forge hoomd"
+NO_LUBRICATION = "CM-DPD without squeeze lubrication"
+ENGINE_TYPES = ("S", "L", "W")  # gelnet's engine type order (gelnet.sim._engine.build_system)
+RESTART = "restart.gsd"
+MAX_TILT = 0.5  # gelnet's (and HOOMD's default) flip point: xy -> xy - 1 beyond 1/2
+
+
+def _import_hoomd():
+    try:
+        import hoomd  # noqa: F401
+        import hoomd.md  # noqa: F401
+    except ImportError as exc:
+        raise MissingDependencyError(
+            f"The 'hoomd' engine needs HOOMD-blue ({exc}). {INSTALL_HINT} (or use engine='embedded')."
+        ) from None
+    return sys.modules["hoomd"]
+
+
+# ---------------------------------------------------------------------- feature detection
+@dataclass(frozen=True)
+class HoomdFeatures:
+    """What the installed HOOMD-blue can do, found by feature (attributes), not by version number.
+
+    Attributes
+    ----------
+    version : str or None
+        ``hoomd.version.version`` or ``hoomd.__version__`` (informative only).
+    deformer : str or None
+        Dotted name of the Lees-Edwards deformer class (``hoomd.md.deform.LeesEdwardsBoxDeformer``,
+        ``hoomd.md.deformer.LeesEdwardsBoxDeformer`` (7.2) or ``hoomd.md.box_deformer.LeesEdwardsBoxDeformer``),
+        None when there is none (then shearing is refused: ``hoomd.update.BoxResize`` is not Lees-Edwards).
+    deformer_tilt_kwarg : str or None
+        Its flip-point argument: ``max_tilt`` or ``max_xy_tilt``.
+    deformer_attach : str or None
+        ``"integrator_kwarg"`` (``Integrator(dt, deformer=...)``) or ``"integrator_attr"``
+        (``integrator.box_deformer = ...``).
+    authors_dpdmorse : bool
+        ``hoomd.md.pair.DPDMorse`` exists (the authors' modified build with squeeze lubrication).
+    has_tree_nlist : bool
+    """
+
+    version: str | None = None
+    deformer: str | None = None
+    deformer_tilt_kwarg: str | None = None
+    deformer_attach: str | None = None
+    authors_dpdmorse: bool = False
+    has_tree_nlist: bool = True
+
+    @property
+    def lees_edwards(self) -> bool:
+        return self.deformer is not None
+
+    def describe(self) -> str:
+        le = (f"Lees-Edwards via {self.deformer} ({self.deformer_attach}, {self.deformer_tilt_kwarg})"
+              if self.deformer else "no Lees-Edwards deformer (shear refused; BoxResize is not Lees-Edwards)")
+        lub = ("authors' build: hoomd.md.pair.DPDMorse (squeeze lubrication)" if self.authors_dpdmorse
+               else f"stock pair forces: {NO_LUBRICATION}")
+        return f"HOOMD-blue {self.version or '?'}; {le}; {lub}"
+
+
+def _accepts(fn, name) -> bool:
+    try:
+        sig = inspect.signature(fn)
+    except (TypeError, ValueError):
+        return False
+    return name in sig.parameters or any(p.kind == p.VAR_KEYWORD for p in sig.parameters.values())
+
+
+def detect_features(hoomd_module=None) -> HoomdFeatures:
+    """Detect the Lees-Edwards deformer and the authors' lubrication pair force of an installed HOOMD-blue.
+
+    Parameters
+    ----------
+    hoomd_module : module or None
+        The ``hoomd`` package (default: import it; :class:`~gelnet.errors.MissingDependencyError` if absent).
+
+    Returns
+    -------
+    HoomdFeatures
+
+    Notes
+    -----
+    Checks, in order, ``hoomd.md.deform``, ``hoomd.md.deformer`` and ``hoomd.md.box_deformer`` for a
+    ``LeesEdwardsBoxDeformer``; the flip-point keyword from its signature (``max_tilt`` or ``max_xy_tilt``);
+    how it attaches (``hoomd.md.Integrator`` accepting ``deformer=`` or else the ``box_deformer`` attribute);
+    and ``hoomd.md.pair.DPDMorse`` for the authors' build.
+    """
+    h = _import_hoomd() if hoomd_module is None else hoomd_module
+    md = getattr(h, "md", None)
+    version = None
+    ver = getattr(h, "version", None)
+    if ver is not None and isinstance(getattr(ver, "version", None), str):
+        version = ver.version
+    elif isinstance(getattr(h, "__version__", None), str):
+        version = h.__version__
+    deformer = tilt = attach = None
+    if md is not None:
+        for modname in ("deform", "deformer", "box_deformer"):
+            mod = getattr(md, modname, None)
+            if mod is None:
+                try:  # submodules need not be imported by hoomd.md's __init__
+                    import importlib
+
+                    mod = importlib.import_module(f"{h.__name__}.md.{modname}")
+                except ImportError:
+                    mod = None
+            cls = getattr(mod, "LeesEdwardsBoxDeformer", None) if mod is not None else None
+            if cls is not None:
+                deformer = f"hoomd.md.{modname}.LeesEdwardsBoxDeformer"
+                tilt = "max_xy_tilt" if _accepts(cls, "max_xy_tilt") and not _accepts(cls, "max_tilt") else "max_tilt"
+                integ = getattr(md, "Integrator", None)
+                attach = "integrator_kwarg" if integ is not None and _accepts(integ, "deformer") else "integrator_attr"
+                break
+    pair = getattr(md, "pair", None) if md is not None else None
+    nlist = getattr(md, "nlist", None) if md is not None else None
+    return HoomdFeatures(version=version, deformer=deformer, deformer_tilt_kwarg=tilt, deformer_attach=attach,
+                         authors_dpdmorse=pair is not None and hasattr(pair, "DPDMorse"),
+                         has_tree_nlist=nlist is not None and hasattr(nlist, "Tree"))
+
+
+# ---------------------------------------------------------------------- plan
+def contact_table(fc: float, D: float, dc: float, *, depth: float = 0.05, n_inside: int = 100):
+    r"""``md.pair.Table`` arrays of the contact repulsion on the centre distance r = D + h.
+
+    f(h) = fc (1 - h/dc)^3 for 0 < h < dc and fc (1 - h) for h <= 0 (``fc`` already holds
+    f_c ((a_i + a_j)/2)^3), with its exact energy U = fc dc/4 (1 - h/dc)^4 and fc (dc/4 - h + h^2/2).
+
+    The grid is HOOMD's ``numpy.linspace(r_min, r_cut, N, endpoint=False)`` with r_cut = D + dc and spacing
+    dc / n_inside, so h = 0 is a grid point (the stiffness changes there); it starts ``depth`` below contact
+    (HOOMD's table gives no force for r < r_min). Linear interpolation is exact on the overlap branch and within
+    dr^2 max|f''|/8 = 0.75 (100/n_inside)^2 * 1e-4 fc inside the range.
+
+    Returns
+    -------
+    r_min, r_cut : float
+    U, F : (N,) float64
+    r : (N,) float64
+        The grid (for tests).
+    """
+    dr = dc / n_inside
+    n_over = int(math.ceil(depth / dr))
+    r_min = D - n_over * dr
+    r_cut = D + dc
+    n = n_over + n_inside
+    r = r_min + dr * np.arange(n)
+    h = r - D
+    x = 1.0 - h / dc
+    over = h <= 0
+    F = np.where(over, fc * (1.0 - h), fc * x**3)
+    U = np.where(over, fc * (dc / 4.0 - h + 0.5 * h * h), fc * dc / 4.0 * x**4)
+    return float(r_min), float(r_cut), U.astype(np.float64), F.astype(np.float64), r
+
+
+@dataclass(frozen=True)
+class StagePlan:
+    """One protocol stage as HOOMD objects see it (pair keys are type-name tuples, ``("S", "L")``)."""
+
+    name: str
+    n_steps: int
+    kT: float
+    D0: float
+    kappa: float
+    rate: float
+    dpd: dict = field(default_factory=dict)
+    morse: dict = field(default_factory=dict)
+    table: dict = field(default_factory=dict)
+    dpdmorse: dict = field(default_factory=dict)
+    method: str = "Langevin"
+    langevin_gamma: dict = field(default_factory=dict)
+    deformer: dict | None = None
+
+
+@dataclass(frozen=True)
+class HoomdPlan:
+    """A scene translated to HOOMD-blue parameters.
+
+    Attributes
+    ----------
+    types : tuple of str
+        HOOMD type names in type-id order.
+    radii, masses : dict
+        Per type name.
+    dt : float
+    seed : int
+        ``protocol.seed`` reduced to HOOMD's 16-bit ``Simulation.seed`` (seed & 0xFFFF).
+    nlist : {"Cell", "Tree"}
+    buffer : float
+    backend : {"stock", "authors-DPDMorse"}
+    stages : tuple of StagePlan
+    problems : tuple of str
+        Reasons :func:`run_hoomd` refuses this plan with the detected features (empty = runnable).
+    notes : tuple of str
+        What the run differs in from the CM-DPD law (e.g. the conservative-only DPD virial).
+    """
+
+    types: tuple
+    radii: dict
+    masses: dict
+    dt: float
+    seed: int
+    nlist: str
+    buffer: float
+    backend: str
+    stages: tuple
+    problems: tuple
+    notes: tuple
+    features: HoomdFeatures
+
+    def to_dataframe(self):
+        """One row per (stage, HOOMD object, pair or type) with its parameters (arrays summarised by length)."""
+        import pandas as pd
+
+        rows = []
+        for st in self.stages:
+            for obj in ("dpd", "morse", "table", "dpdmorse"):
+                for key, prm in getattr(st, obj).items():
+                    row = {"stage": st.name, "object": obj, "pair": "-".join(key)}
+                    for k, v in prm.items():
+                        row[k] = (f"array[{len(v)}]" if isinstance(v, np.ndarray) else v)
+                    rows.append(row)
+            for t, g in st.langevin_gamma.items():
+                rows.append({"stage": st.name, "object": "Langevin.gamma", "pair": t, "gamma": g})
+            if st.deformer:
+                rows.append({"stage": st.name, "object": "LeesEdwardsBoxDeformer", **st.deformer})
+        return pd.DataFrame(rows)
+
+
+def _pairs(types):
+    return [(types[i], types[j]) for i in range(len(types)) for j in range(i, len(types))]
+
+
+def hoomd_plan(scene, *, features: HoomdFeatures | None = None, table_depth: float = 0.05,
+               table_points_inside: int = 100) -> HoomdPlan:
+    r"""Translate a scene to HOOMD-blue parameters (pure; HOOMD need not be installed).
+
+    Parameters
+    ----------
+    scene : Scene, dict, shipped scene name or TOML path
+    features : HoomdFeatures or None
+        What the target HOOMD can do (default: stock HOOMD without a Lees-Edwards deformer, the most
+        conservative assumption; :func:`run_hoomd` passes the detected ones).
+    table_depth, table_points_inside : float, int
+        Contact table extent below contact and resolution (see :func:`contact_table`).
+
+    Returns
+    -------
+    HoomdPlan
+
+    Notes
+    -----
+    CM-DPD puts its DPD weights on the surface gap h = r - D (D = a_i + a_j, beads a = 0) with cutoff r_c,h;
+    stock ``md.pair.DPD`` has w = 1 - r / r_cut on the centre distance. With R = D + r_c,h, s = R / r_c,h:
+    A' = s A, gamma' = s^2 gamma, r_cut = R reproduce A w_h, gamma w_h^2 and sqrt(2 kT gamma) w_h exactly
+    (for every r < R, overlaps included). Morse: r0 = a_i + a_j, alpha = kappa, D0 = U0_ij, r_cut =
+    r0 + morse_cutoff / kappa, mode "none" (truncated, not shifted, like the embedded engine).
+    The contact force is a table (:func:`contact_table`). Implicit fidelity: ``Langevin`` with
+    gamma_i = 6 pi eta0 a_i; explicit: ``ConstantVolume`` without thermostat (the DPD thermostat), with a
+    ``Langevin`` bath of gamma = 10 m during "equilibrate" (as the embedded engine).
+
+    Examples
+    --------
+    >>> plan = hoomd_plan({"system": {"L": 16.0}, "protocol": {"gelate": 1.0}})
+    >>> plan.stages[1].morse[("S", "S")]["alpha"], plan.stages[1].morse[("S", "S")]["r0"]
+    (60.0, 2.0)
+    """
+    from ._engine import build_system, stages
+
+    scene = load_scene(scene)
+    features = HoomdFeatures() if features is None else features
+    sy, ia = scene.system, scene.interactions
+    explicit = scene.fidelity == "explicit"
+    sysd = build_system(scene)
+    names = ["S", "L", "W"] if explicit else ["S", "L"]
+    a = {"S": sy.a_small, "L": sy.a_large, "W": 0.0}
+    m = {"S": sy.colloid_mass(sy.a_small), "L": sy.colloid_mass(sy.a_large), "W": sy.solvent_mass}
+    backend = "stock"
+    problems, notes = [], []
+    if ia.lubrication:
+        if features.authors_dpdmorse:
+            backend = "authors-DPDMorse"
+            names = ["W"] + [n for n in names if n != "W"]  # their evaluator takes type id 0 for the solvent
+            notes.append(
+                "authors' DPDMorse: its random force uses sqrt(2 kT (mu + gamma)) w for lubricated pairs, which breaks "
+                "fluctuation-dissipation (the embedded engine uses sqrt(2 kT (gamma w^2 + mu))); its virial omits the "
+                "random and contact forces; its contact branch (h <= 0) omits Morse, drag and lubrication."
+            )
+        else:
+            problems.append(
+                f"The scene asks for squeeze lubrication (interactions.lubrication = true), which stock HOOMD-blue "
+                f"cannot express: it runs {NO_LUBRICATION}. Set interactions.lubrication = false to run "
+                f"{NO_LUBRICATION} on HOOMD, use engine='embedded', or use the authors' modified build "
+                "(hoomd.md.pair.DPDMorse)."
+            )
+    types = tuple(names)
+    rc = ia.dpd_rc
+    st_list = []
+    for st in stages(scene):
+        dpd, morse, table, dpdm = {}, {}, {}, {}
+        for ti, tj in _pairs(types):
+            ai, aj = a[ti], a[tj]
+            colloid = ai > 0 and aj > 0
+            D = ai + aj
+            key = (ti, tj)
+            if backend == "authors-DPDMorse":
+                prm = _dpdmorse_params(scene, st, ai, aj, colloid)
+                if prm is not None:
+                    dpdm[key] = prm
+                continue
+            if colloid:
+                if ia.morse and st.D0 > 0:
+                    U0 = st.D0 * (ai + aj) / 2
+                    morse[key] = {"D0": U0, "alpha": st.kappa, "r0": D, "r_cut": D + ia.morse_cutoff / st.kappa}
+                if ia.contact and ia.contact_fc_kT > 0:
+                    fc = ia.contact_fc_kT * ia.kT * ((ai + aj) / 2) ** 3
+                    r_min, r_cut, U, F, _ = contact_table(fc, D, ia.contact_range, depth=table_depth,
+                                                          n_inside=table_points_inside)
+                    table[key] = {"r_min": r_min, "U": U, "F": F, "r_cut": r_cut}
+                if ia.dpd and ia.dpd_gamma > 0:
+                    R = D + rc
+                    s = R / rc
+                    dpd[key] = {"A": 0.0, "gamma": s * s * ia.dpd_gamma, "r_cut": R, "D": D, "h_cut": rc, "s": s,
+                                "A_h": 0.0, "gamma_h": ia.dpd_gamma}
+            elif ia.dpd:
+                ac = max(ai, aj)
+                rsc = (rc**3 + ac**3) ** (1 / 3)
+                hc = rsc - ac
+                A = ia.dpd_A_kT * st.kT / rsc
+                R = D + hc
+                s = R / hc
+                dpd[key] = {"A": s * A, "gamma": s * s * ia.dpd_gamma, "r_cut": R, "D": D, "h_cut": hc, "s": s,
+                            "A_h": A, "gamma_h": ia.dpd_gamma}
+        if scene.fidelity == "implicit":
+            method = "Langevin"
+            lg = {t: 6 * math.pi * ia.eta0 * a[t] for t in types if a[t] > 0}
+        elif st.name == "equilibrate":
+            method = "Langevin"
+            lg = {t: 10.0 * m[t] for t in types}
+        else:
+            method, lg = "ConstantVolume", {}
+        deformer = None
+        if st.rate:
+            deformer = {"shear_rate": st.rate, "max_tilt": MAX_TILT}
+            if not features.lees_edwards:
+                problems.append(
+                    f"Stage {st.name!r} shears at rate {st.rate:.4g}, but this HOOMD-blue has no Lees-Edwards box "
+                    "deformer (hoomd.md.deformer.LeesEdwardsBoxDeformer, HOOMD-blue >= 7.2). hoomd.update.BoxResize "
+                    "is not Lees-Edwards (it neither remaps velocities across the y faces nor flips the tilt), so "
+                    "gelnet refuses to shear with it. Upgrade HOOMD-blue, drop protocol.shear, or use engine='embedded'."
+                )
+            if scene.fidelity == "implicit":
+                problems.append(
+                    f"Stage {st.name!r} shears the implicit solvent: HOOMD-blue's Langevin drag is -gamma v (a solvent "
+                    "at rest), not -gamma (v - rate y x) (the streaming solvent of gelnet's implicit model), so the "
+                    "colloids would be dragged back to rest. Use the explicit fidelity (the DPD thermostat acts on "
+                    "relative velocities) or engine='embedded'."
+                )
+        st_list.append(StagePlan(name=st.name, n_steps=st.n_steps, kT=st.kT, D0=st.D0, kappa=st.kappa, rate=st.rate,
+                                 dpd=dpd, morse=morse, table=table, dpdmorse=dpdm, method=method, langevin_gamma=lg,
+                                 deformer=deformer))
+    if explicit and backend == "stock":
+        notes.append(
+            "stock md.pair.DPD puts only its conservative force in the virial: the logged pressure_tensor misses the "
+            "dissipative and random pair stresses of every DPD pair (about half of the DPD solvent's viscous stress "
+            "at rho = 3, gamma = 4.5: 2 pi gamma rho^2 r_c^5 / 1575 = 0.16 of eta = 0.32, and all colloid-solvent and "
+            "colloid-colloid drag stresses); Morse and the contact table are in it."
+        )
+    if any(s.rate for s in st_list):
+        notes.append(
+            "under Lees-Edwards HOOMD's ThermodynamicQuantities keeps the streaming velocity in the kinetic part of "
+            "pressure_tensor (the embedded engine removes it)."
+        )
+    cut_max = max([p["r_cut"] for s in st_list for d in (s.dpd, s.morse, s.table) for p in d.values()] + [0.0])
+    cut_min = min([p["r_cut"] for s in st_list for d in (s.dpd, s.morse, s.table) for p in d.values()] + [cut_max])
+    nl = "Tree" if (cut_min > 0 and cut_max / cut_min > 2.0 and features.has_tree_nlist) else "Cell"
+    return HoomdPlan(types=types, radii={t: a[t] for t in types}, masses={t: m[t] for t in types},
+                     dt=scene.protocol.dt, seed=int(scene.protocol.seed) & 0xFFFF, nlist=nl, buffer=0.4,
+                     backend=backend, stages=tuple(st_list), problems=tuple(dict.fromkeys(problems)),
+                     notes=tuple(notes), features=features)
+
+
+def _dpdmorse_params(scene, st, ai, aj, colloid):
+    """Parameters of the authors' DPDMorse for one pair (all on h; see EvaluatorPairDPDThermoDPDMorse.h)."""
+    ia = scene.interactions
+    rc = ia.dpd_rc
+    if colloid:
+        U0 = st.D0 * (ai + aj) / 2 if (ia.morse and st.D0 > 0) else 0.0
+        return {"A0": 0.0, "gamma": ia.dpd_gamma if ia.dpd else 0.0, "D0": U0, "alpha": st.kappa, "r0": 0.0,
+                "eta": ia.eta0, "f_contact": ia.contact_fc_kT * ia.kT if ia.contact else 0.0, "a1": ai, "a2": aj,
+                "rcut": max(rc if ia.dpd else 0.0, ia.morse_cutoff / st.kappa, ia.lubrication_cutoff),
+                "r_cut": ai + aj + max(rc if ia.dpd else 0.0, ia.morse_cutoff / st.kappa, ia.lubrication_cutoff)}
+    if not ia.dpd:
+        return None
+    ac = max(ai, aj)
+    rsc = (rc**3 + ac**3) ** (1 / 3)
+    return {"A0": ia.dpd_A_kT * st.kT / rsc, "gamma": ia.dpd_gamma, "D0": 0.0, "alpha": st.kappa, "r0": 0.0,
+            "eta": 0.0, "f_contact": 0.0, "a1": ai, "a2": aj, "rcut": rsc - ac, "r_cut": ai + aj + rsc - ac}
+
+
+# ---------------------------------------------------------------------- building HOOMD objects
+def _stage_forces(h, plan: HoomdPlan, st: StagePlan, nl, kT: float):
+    """The pair-force objects of one stage (fresh objects; they share ``nl``)."""
+    md = h.md
+    forces = []
+    if st.dpdmorse:
+        f = md.pair.DPDMorse(nlist=nl, kT=kT, default_r_cut=0.0)
+        for key in _pairs(plan.types):
+            prm = st.dpdmorse.get(key)
+            if prm is None:
+                f.params[key] = {k: 0.0 for k in ("A0", "gamma", "D0", "alpha", "r0", "eta", "f_contact", "a1", "a2",
+                                                  "rcut")}
+                f.r_cut[key] = 0.0
+            else:
+                f.params[key] = {k: v for k, v in prm.items() if k != "r_cut"}
+                f.r_cut[key] = prm["r_cut"]
+        return [f]
+    if st.dpd:
+        # hoomd/md/pair/pair.py (4.x): DPD(nlist, kT, default_r_cut=None); params A, gamma
+        f = md.pair.DPD(nlist=nl, kT=kT, default_r_cut=0.0)
+        for key in _pairs(plan.types):
+            prm = st.dpd.get(key)
+            f.params[key] = {"A": prm["A"], "gamma": prm["gamma"]} if prm else {"A": 0.0, "gamma": 0.0}
+            f.r_cut[key] = prm["r_cut"] if prm else 0.0
+        forces.append(f)
+    if st.morse:
+        f = md.pair.Morse(nlist=nl, default_r_cut=0.0, mode="none")
+        for key in _pairs(plan.types):
+            prm = st.morse.get(key)
+            f.params[key] = ({"D0": prm["D0"], "alpha": prm["alpha"], "r0": prm["r0"]} if prm
+                             else {"D0": 0.0, "alpha": 1.0, "r0": 0.0})
+            f.r_cut[key] = prm["r_cut"] if prm else 0.0
+        forces.append(f)
+    if st.table:
+        f = md.pair.Table(nlist=nl, default_r_cut=0.0)
+        for key in _pairs(plan.types):
+            prm = st.table.get(key)
+            # "Define non-interacting potentials with params = dict(r_min=0, U=[0], F=[0]); r_cut = 0" (pair.py)
+            f.params[key] = ({"r_min": prm["r_min"], "U": prm["U"], "F": prm["F"]} if prm
+                             else {"r_min": 0.0, "U": np.zeros(1), "F": np.zeros(1)})
+            f.r_cut[key] = prm["r_cut"] if prm else 0.0
+        forces.append(f)
+    return forces
+
+
+def _nlist(h, plan: HoomdPlan):
+    cls = getattr(h.md.nlist, plan.nlist)
+    return cls(buffer=plan.buffer, exclusions=())
+
+
+def _method(h, plan: HoomdPlan, st: StagePlan, kT: float):
+    everyone = h.filter.All()
+    if st.method == "Langevin":
+        m = h.md.methods.Langevin(filter=everyone, kT=kT, default_gamma=0.0)
+        for t in plan.types:
+            m.gamma[t] = float(st.langevin_gamma.get(t, 0.0))
+        return m
+    return h.md.methods.ConstantVolume(filter=everyone, thermostat=None)
+
+
+def _integrator(h, plan: HoomdPlan, st: StagePlan):
+    md = h.md
+    if st.deformer is None:
+        return md.Integrator(dt=plan.dt)
+    f = plan.features
+    modname, clsname = f.deformer.rsplit(".", 2)[-2:]
+    cls = getattr(getattr(md, modname), clsname)
+    deformer = cls(shear_rate=st.deformer["shear_rate"], **{f.deformer_tilt_kwarg: st.deformer["max_tilt"]})
+    if f.deformer_attach == "integrator_kwarg":
+        return md.Integrator(dt=plan.dt, deformer=deformer)
+    integ = md.Integrator(dt=plan.dt)
+    integ.box_deformer = deformer
+    return integ
+
+
+def _snapshot(h, plan: HoomdPlan, pos, vel, typ_names, box, image=None):
+    snap = h.Snapshot()
+    n = len(pos)
+    snap.configuration.box = [float(box[0]), float(box[1]), float(box[2]), float(box[3]), 0.0, 0.0]
+    snap.particles.N = n
+    snap.particles.types = list(plan.types)
+    tid = np.array([plan.types.index(t) for t in typ_names], dtype=np.uint32)
+    snap.particles.typeid[:] = tid
+    snap.particles.position[:] = pos
+    snap.particles.velocity[:] = vel
+    snap.particles.mass[:] = np.array([plan.masses[t] for t in typ_names])
+    if hasattr(snap.particles, "diameter"):
+        # the authors' build reads radii from diameters and takes the solvent as diameter 1 (radius 0.5)
+        d = np.array([2 * plan.radii[t] for t in typ_names])
+        if plan.backend == "authors-DPDMorse":
+            d = np.where(d == 0, 1.0, d)
+        snap.particles.diameter[:] = d
+    if image is not None and hasattr(snap.particles, "image"):
+        snap.particles.image[:] = image
+    return snap
+
+
+def _device(h, device):
+    if device == "cpu":
+        return h.device.CPU()
+    if device == "gpu":
+        return h.device.GPU()
+    if hasattr(h.device, "auto_select"):
+        return h.device.auto_select()
+    return h.device.CPU()
+
+
+def _box4(box):
+    if hasattr(box, "Lx"):
+        return np.array([box.Lx, box.Ly, box.Lz, box.xy], dtype=np.float64)
+    b = np.asarray(box, dtype=np.float64).ravel()
+    if b.size == 1:
+        return np.array([b[0], b[0], b[0], 0.0])
+    return np.array([b[0], b[1], b[2], b[3] if b.size > 3 else 0.0])
+
+
+# ---------------------------------------------------------------------- engine interface
+def pair_forces_on(scene, stage, pos, typ, box, *, vel=None, device="cpu"):
+    """Deterministic pair forces of ``scene`` in ``stage`` on one configuration, computed by HOOMD-blue.
+
+    Follows the engine interface (docs/sim.md): ``typ`` in gelnet's engine order (0 = S, 1 = L, 2 = W);
+    kT = 0 (no random force), no Langevin terms. Runs ``Simulation.run(0)`` and sums ``Force.forces`` and
+    ``Force.virials`` over the pair-force objects (``always_compute_pressure = True``).
+
+    Returns
+    -------
+    forces : (N, 3) float64
+    virial : (6,) float64
+        xx, xy, xz, yy, yz, zz, summed over particles. Stock ``md.pair.DPD`` has a conservative-only virial,
+        so with ``vel`` given the DPD drag is in ``forces`` but not in ``virial``.
+    """
+    h = _import_hoomd()
+    scene = load_scene(scene)
+    features = detect_features(h)
+    plan = hoomd_plan(scene, features=features)
+    st = next((s for s in plan.stages if s.name == stage.name), None)
+    if st is None:
+        raise ValueError(f"Stage {stage.name!r} is not a stage of scene {scene.name!r}.")
+    lub = [p for p in plan.problems if "lubrication" in p]
+    if lub:
+        raise MissingDependencyError(lub[0])
+    pos = np.asarray(pos, dtype=np.float64)
+    n = len(pos)
+    vel = np.zeros((n, 3)) if vel is None else np.asarray(vel, dtype=np.float64)
+    names = [ENGINE_TYPES[int(t)] for t in np.asarray(typ)]
+    sim = h.Simulation(device=_device(h, device), seed=plan.seed)
+    sim.create_state_from_snapshot(_snapshot(h, plan, pos, vel, names, _box4(box)))
+    nl = _nlist(h, plan)
+    forces = _stage_forces(h, plan, st, nl, 0.0)
+    integ = h.md.Integrator(dt=plan.dt)
+    integ.forces.extend(forces)
+    integ.methods.append(h.md.methods.ConstantVolume(filter=h.filter.All(), thermostat=None))
+    sim.operations.integrator = integ
+    sim.always_compute_pressure = True
+    sim.run(0)
+    F = np.zeros((n, 3))
+    W = np.zeros(6)
+    for f in forces:
+        F += np.asarray(f.forces, dtype=np.float64)
+        v = f.virials
+        if v is not None:
+            W += np.asarray(v, dtype=np.float64).sum(axis=0)
+    return F, W
+
+
+# ---------------------------------------------------------------------- executor
+class _Logged:
+    """Values behind gelnet's custom log quantities (callables read the live simulation)."""
+
+    def __init__(self, plan: HoomdPlan, scene: Scene, sim, thermo, masses):
+        self.plan, self.sim, self.thermo, self.masses = plan, sim, thermo, masses
+        self.bounds = np.cumsum([0] + [s.n_steps for s in plan.stages])
+
+    def stage_index(self):
+        step = int(self.sim.timestep)
+        k = int(np.searchsorted(self.bounds, step, side="right") - 1)
+        return min(max(k, 0), len(self.plan.stages) - 1)
+
+    def strain(self):
+        step = int(self.sim.timestep)
+        total = 0.0
+        for k, s in enumerate(self.plan.stages):
+            lo, hi = self.bounds[k], self.bounds[k + 1]
+            total += s.rate * self.plan.dt * max(0, min(step, hi) - lo)
+        return total
+
+    def shear_rate(self):
+        return self.plan.stages[self.stage_index()].rate
+
+    def shear_stress(self):
+        return -float(np.asarray(self.thermo.pressure_tensor)[1])
+
+    def kappa(self):
+        return self.plan.stages[self.stage_index()].kappa
+
+    def time(self):
+        return int(self.sim.timestep) * self.plan.dt
+
+    def momentum(self):
+        snap = self.sim.state.get_snapshot()
+        return (self.masses[:, None] * np.asarray(snap.particles.velocity, dtype=np.float64)).sum(axis=0)
+
+
+def _logger(h, thermo, logged: _Logged):
+    lg = h.logging.Logger(categories=["scalar", "sequence"])
+    # namespace md/compute/ThermodynamicQuantities/<quantity>, the names the embedded engine writes
+    lg.add(thermo, quantities=["pressure_tensor", "pressure", "kinetic_temperature", "potential_energy"])
+    lg[("gelnet", "strain")] = (logged.strain, "scalar")
+    lg[("gelnet", "shear_rate")] = (logged.shear_rate, "scalar")
+    lg[("gelnet", "shear_stress")] = (logged.shear_stress, "scalar")
+    lg[("gelnet", "stage")] = (logged.stage_index, "scalar")
+    lg[("gelnet", "kappa")] = (logged.kappa, "scalar")
+    lg[("gelnet", "time")] = (logged.time, "scalar")
+    lg[("gelnet", "momentum")] = (logged.momentum, "sequence")
+    return lg
+
+
+def _writers(h, scene: Scene, st: StagePlan, lg, out: Path, mode: str):
+    o = scene.output
+    fp = o.shear_frame_period if (st.rate and o.shear_frame_period) else o.frame_period
+    lp = o.shear_log_period if (st.rate and o.shear_log_period) else o.log_period
+    null = h.filter.Null() if hasattr(h.filter, "Null") else h.filter.All()
+    traj = h.write.GSD(trigger=h.trigger.Periodic(int(fp)), filename=str(out / o.gsd), filter=h.filter.All(),
+                       mode=mode, dynamic=["property", "momentum"], logger=lg)
+    log = h.write.GSD(trigger=h.trigger.Periodic(int(lp)), filename=str(out / o.log), filter=null, mode=mode,
+                      logger=lg)
+    restart = h.write.GSD(trigger=h.trigger.Periodic(int(o.checkpoint_period)), filename=str(out / RESTART),
+                          filter=h.filter.All(), mode="wb", truncate=True,
+                          dynamic=["property", "momentum", "attribute"])
+    return [traj, log, restart]
+
+
+def _truncate_after(path: Path, step: int) -> None:
+    """Drop frames of a GSD file written after ``step`` (a resumed run rewrites them)."""
+    import gsd.hoomd
+
+    if not path.exists():
+        return
+    with gsd.hoomd.open(str(path), "r") as src:
+        keep = [k for k in range(len(src)) if int(src[k].configuration.step) <= step]
+        if len(keep) == len(src):
+            return
+        tmp = path.with_name(path.name + ".tmp")
+        with gsd.hoomd.open(str(tmp), "w") as dst:
+            for k in keep:
+                dst.append(src[k])
+    os.replace(tmp, path)
+
+
+def run_hoomd(scene, *, out, resume: bool = False, progress: bool = False, device: str = "auto"):
+    """Run a scene with HOOMD-blue: same protocol, run directory and GSD log names as the embedded engine.
+
+    Parameters
+    ----------
+    scene : Scene, dict, shipped scene name or TOML path
+    out : path
+        Run directory: scene.toml, trajectory.gsd / log.gsd (``hoomd.write.GSD`` with a logger holding
+        ``md/compute/ThermodynamicQuantities/{pressure_tensor, pressure, kinetic_temperature,
+        potential_energy}`` and ``gelnet/{strain, shear_rate, shear_stress, stage, kappa, time, momentum}``),
+        restart.gsd (HOOMD's restart file, rewritten every ``checkpoint_period``) and run.json.
+    resume : bool
+        Continue from restart.gsd (``Simulation.create_state_from_gsd``); frames after its step are dropped.
+    progress : bool
+        Progress and ETA on stderr.
+    device : {"auto", "cpu", "gpu"}
+
+    Returns
+    -------
+    SimulationResult
+
+    Raises
+    ------
+    MissingDependencyError
+        HOOMD-blue is missing (it is not on PyPI: ``conda install -c conda-forge hoomd``), or the scene needs what
+        the installed HOOMD cannot do (lubrication without the authors' build; shear without a Lees-Edwards
+        deformer; shear of the implicit solvent).
+    SimulationError
+        Existing output without ``resume``.
+
+    Notes
+    -----
+    The start is gelnet's own :func:`~gelnet.sim.random_placement` with the embedded engine's random stream, so
+    both engines start from the same configuration. HOOMD's noise differs (its own counter-based RNG, seed
+    reduced to 16 bits).
+    """
+    from ._engine import SCENE_FILE, STATUS_FILE, SimulationError, SimulationResult, _Run, _write_status
+
+    h = _import_hoomd()
+    scene = load_scene(scene)
+    features = detect_features(h)
+    plan = hoomd_plan(scene, features=features)
+    if plan.problems:
+        raise MissingDependencyError(" ".join(plan.problems))
+    for note in plan.notes:
+        if note.startswith("authors'"):
+            warnings.warn(note, GelnetWarning, stacklevel=2)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    restart = out / RESTART
+    r = _Run(scene, out, progress=False)  # the embedded engine's set-up: same types, masses, placement
+    typ_names = [ENGINE_TYPES[int(t)] for t in r.sysd["typ"]]
+    masses = np.array([plan.masses[t] for t in typ_names])
+    sim = h.Simulation(device=_device(h, device), seed=plan.seed)
+    if resume and restart.exists():
+        sim.create_state_from_gsd(filename=str(restart))
+        step0 = int(sim.timestep)
+        _truncate_after(out / scene.output.gsd, step0)
+        _truncate_after(out / scene.output.log, step0)
+        mode, resumed = "ab", True
+    else:
+        if not resume and (restart.exists() or (out / scene.output.gsd).exists() or (out / STATUS_FILE).exists()):
+            raise SimulationError(
+                f"{out} already holds a run. Pass resume=True (--resume) to continue or finish it, or choose another "
+                "out directory."
+            )
+        scene.write(out / SCENE_FILE)
+        r.place()
+        sim.create_state_from_snapshot(_snapshot(h, plan, r.pos, r.vel, typ_names, r.box))
+        step0, mode, resumed = 0, "wb", False
+    thermo = h.md.compute.ThermodynamicQuantities(filter=h.filter.All())
+    logged = _Logged(plan, scene, sim, thermo, masses)
+    lg = _logger(h, thermo, logged)
+    nl = _nlist(h, plan)
+    _write_status(out, scene, "running", step0)
+    t0 = time.perf_counter()
+    total = int(logged.bounds[-1])
+    last_print = t0
+    for k, st in enumerate(plan.stages):
+        lo, hi = int(logged.bounds[k]), int(logged.bounds[k + 1])
+        if sim.timestep >= hi:
+            continue
+        entering = sim.timestep == lo
+        if entering and st.rate and not (k and plan.stages[k - 1].rate == st.rate):
+            # the solvent is taken to be in steady shear from the start (as the embedded engine)
+            snap = sim.state.get_snapshot()
+            prev = plan.stages[k - 1].rate if k else 0.0
+            snap.particles.velocity[:, 0] += (st.rate - prev) * snap.particles.position[:, 1]
+            sim.state.set_snapshot(snap)
+        integ = _integrator(h, plan, st)
+        integ.forces.extend(_stage_forces(h, plan, st, nl, st.kT))
+        integ.methods.append(_method(h, plan, st, st.kT))
+        sim.operations.integrator = integ
+        sim.operations.writers.clear()
+        for w in _writers(h, scene, st, lg, out, mode):
+            sim.operations.writers.append(w)
+        mode = "ab"
+        if thermo not in sim.operations.computes:
+            sim.operations.computes.append(thermo)
+        while sim.timestep < hi:
+            chunk = int(min(hi - sim.timestep, 5000))
+            sim.run(chunk)
+            now = time.perf_counter()
+            if progress and now - last_print > 2.0:
+                last_print = now
+                rate = (sim.timestep - step0) / max(now - t0, 1e-9)
+                eta = (total - sim.timestep) / max(rate, 1e-9)
+                print(f"[gelnet simulate] hoomd {st.name:<11s} step {sim.timestep:>9d}/{total} {rate:8.0f} steps/s "
+                      f"ETA {int(eta) // 60}:{int(eta) % 60:02d}", file=sys.stderr, flush=True)
+    # the last state, whatever the periods (the embedded engine writes one at every stage end)
+    last = h.write.GSD
+    if hasattr(last, "write"):
+        last.write(state=sim.state, filename=str(out / RESTART), filter=h.filter.All(), mode="wb")
+    for w in list(sim.operations.writers):
+        if hasattr(w, "flush"):
+            w.flush()
+    wall = time.perf_counter() - t0
+    _write_status(out, scene, "complete", int(sim.timestep), wall=wall)
+    n = len(typ_names)
+    return SimulationResult(
+        run_id=scene.run_id, directory=out, trajectory=out / scene.output.gsd, log=out / scene.output.log,
+        scene_file=out / SCENE_FILE, n_particles=n, n_colloids=r.sysd["n_colloids"], n_steps=int(sim.timestep),
+        wall_time=wall, particle_steps_per_second=n * (int(sim.timestep) - step0) / max(wall, 1e-12),
+        resumed=resumed,
+    )
+
+
+def plan_summary(plan: HoomdPlan) -> str:
+    """A short human-readable account of a plan (used by ``gelnet selftest --engine hoomd``)."""
+    lines = [plan.features.describe(), f"types {plan.types}, backend {plan.backend}, nlist {plan.nlist}"]
+    lines += [f"problem: {p}" for p in plan.problems]
+    lines += [f"note: {n}" for n in plan.notes]
+    return "\n".join(lines)
+

@@ -7,6 +7,9 @@ import sys
 
 __all__ = ["main_simulate"]
 
+# command-line engine options and the engines that take them
+_ENGINE_OPTIONS = {"lammps": ("np", "drop_lubrication"), "hoomd": ("device",)}
+
 
 def _parser() -> argparse.ArgumentParser:
     from ._scene import ENGINES, list_scenes
@@ -23,6 +26,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=None, help="override protocol.seed (changes the run id)")
     p.add_argument("--quiet", action="store_true", help="no progress lines, only errors")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
+    p.add_argument("--np", type=int, default=None, metavar="N", help="lammps engine: MPI ranks (default 1)")
+    p.add_argument("--drop-lubrication", action="store_true",
+                   help="lammps engine: run a lubricated scene as CM-DPD without squeeze lubrication")
+    p.add_argument("--device", default=None, choices=("auto", "cpu", "gpu"), help="hoomd engine: device")
     return p
 
 
@@ -47,7 +54,22 @@ def main_simulate(argv: list[str] | None = None) -> int:
             s = scene.system
             print(f"[gelnet simulate] scene {scene.name!r} run {scene.run_id}: {s.n_small} small + {s.n_large} large "
                   f"colloids, L = {s.L:g}, phi = {s.phi:g}, fidelity {scene.fidelity}", file=sys.stderr, flush=True)
-        result = run(scene, engine=args.engine, out=args.out, resume=args.resume, progress=not args.quiet)
+        engine = scene.engine if args.engine is None else args.engine
+        opts = {}
+        if args.np is not None:
+            opts["np"] = args.np
+        if args.drop_lubrication:
+            opts["drop_lubrication"] = True
+        if args.device is not None:
+            opts["device"] = args.device
+        wrong = [k for k in opts if k not in _ENGINE_OPTIONS.get(engine, ())]
+        if wrong:
+            print(f"gelnet simulate: error: --{wrong[0].replace('_', '-')} is an option of the "
+                  f"{' / '.join(e for e, o in _ENGINE_OPTIONS.items() if wrong[0] in o)} engine, not of {engine!r}.",
+                  file=sys.stderr)
+            return 2
+        result = run(scene, engine=args.engine, out=args.out, resume=args.resume, progress=not args.quiet,
+                     engine_options=opts or None)
     except GelnetError as exc:
         print(f"gelnet simulate: error: {exc}", file=sys.stderr)
         return 2 if isinstance(exc, ValueError) else 1

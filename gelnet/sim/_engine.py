@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from .._validation import check_choice
-from ..errors import GelnetError, GelnetWarning, MissingDependencyError
+from ..errors import GelnetError, GelnetWarning, InvalidInputError, MissingDependencyError
 from ._kernels_meta import (
     NPRM, NTAB, P_CRANGE, P_DT, P_HMIN, P_KAPPA, P_KT, T_A, T_FC, T_GAMMA, T_LUB, T_LUBCUT, T_MCUT, T_MORSE, T_RCC,
     T_RCD, T_RCUT,
@@ -702,7 +702,7 @@ def _default_out(scene: Scene) -> Path:
 
 
 def run(scene, *, engine: str | None = None, out=None, resume: bool = False, progress: bool = False,
-        _kill_at: int | None = None) -> SimulationResult:
+        engine_options: dict | None = None, _kill_at: int | None = None) -> SimulationResult:
     """Run a scene: place, equilibrate, gel, [quench], [shear]; write GSD, log and checkpoints.
 
     Parameters
@@ -721,6 +721,11 @@ def run(scene, *, engine: str | None = None, out=None, resume: bool = False, pro
         existing run in ``out`` raises :class:`SimulationError`.
     progress : bool
         Print progress and ETA to stderr every ~2 s.
+    engine_options : dict, optional
+        Keyword options of the other engines: for "lammps" ``np`` (MPI ranks, default 1),
+        ``drop_lubrication`` (run a lubricated scene as CM-DPD without squeeze lubrication), ``neighbor``
+        ("multi" or "bin"), ``timeout``; for "hoomd" ``device`` ("auto", "cpu", "gpu"). See
+        ``gelnet.sim._lammps.run_lammps`` and ``gelnet.sim._hoomd.run_hoomd``.
 
     Returns
     -------
@@ -731,7 +736,8 @@ def run(scene, *, engine: str | None = None, out=None, resume: bool = False, pro
     SimulationError
         Existing output without ``resume``, a checkpoint of another scene, or an unstable integration.
     MissingDependencyError
-        For the "lammps" and "hoomd" engines (not implemented yet).
+        For the "lammps" engine without the ``lammps`` wheel (``pip install 'gelnet[lammps]'``) and the "hoomd"
+        engine without HOOMD-blue (conda-forge only).
 
     Warns
     -----
@@ -755,14 +761,21 @@ def run(scene, *, engine: str | None = None, out=None, resume: bool = False, pro
     scene = load_scene(scene)
     engine = scene.engine if engine is None else engine
     check_choice(engine, "engine", "gelnet.sim.run", ENGINES)
+    opts = dict(engine_options or {})
     if engine == "hoomd":
         from ._hoomd import run_hoomd
 
-        return run_hoomd(scene, out=_default_out(scene) if out is None else out, resume=resume, progress=progress)
+        return run_hoomd(scene, out=_default_out(scene) if out is None else out, resume=resume, progress=progress,
+                         **opts)
     if engine == "lammps":
         from ._lammps import run_lammps
 
-        return run_lammps(scene, out=out, resume=resume, progress=progress, _kill_at=_kill_at)
+        return run_lammps(scene, out=out, resume=resume, progress=progress, _kill_at=_kill_at, **opts)
+    if opts:
+        raise InvalidInputError(
+            f"The 'engine_options' parameter of gelnet.sim.run is for the lammps and hoomd engines; the embedded "
+            f"engine takes none. Got {sorted(opts)} instead (its thread count is numba's: NUMBA_NUM_THREADS)."
+        )
     if engine != "embedded":
         raise MissingDependencyError(
             f"The {engine!r} engine is not available in this version of gelnet (planned: see docs/sim.md, "

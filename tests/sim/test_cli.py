@@ -27,3 +27,44 @@ def test_main_simulate_usage_errors(tmp_path, capsys):
     assert "Unknown scene" in capsys.readouterr().err
     path = tiny().write(tmp_path / "tiny.toml")
     assert gs.main_simulate(["--scene", str(path), "--out", str(tmp_path / "y"), "--engine", "hoomd", "--quiet"]) == 1
+
+
+def test_main_simulate_engine_options_checked(tmp_path, capsys):
+    path = tiny().write(tmp_path / "tiny.toml")
+    # --np belongs to the lammps engine: refused for the embedded engine before anything runs
+    assert gs.main_simulate(["--scene", str(path), "--out", str(tmp_path / "z"), "--np", "2", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "--np" in err and "lammps" in err and "'embedded'" in err
+    assert not (tmp_path / "z").exists()
+    assert gs.main_simulate(["--scene", str(path), "--out", str(tmp_path / "w"), "--device", "gpu", "--engine",
+                             "lammps", "--quiet"]) == 2
+    assert "hoomd" in capsys.readouterr().err
+    # the Python API refuses options the embedded engine does not take
+    import pytest
+
+    from gelnet.errors import InvalidInputError
+
+    with pytest.raises(InvalidInputError, match="engine_options"):
+        gs.run(tiny(), out=tmp_path / "v", engine_options={"np": 2})
+
+
+def test_main_simulate_forwards_lammps_options(tmp_path, monkeypatch):
+    import gelnet.sim._lammps as lmp
+
+    seen = {}
+
+    class Stop(Exception):
+        pass
+
+    def fake_run_lammps(scene, **kw):
+        seen.update(kw)
+        raise Stop
+
+    monkeypatch.setattr(lmp, "run_lammps", fake_run_lammps)
+    path = tiny().write(tmp_path / "tiny.toml")
+    import pytest
+
+    with pytest.raises(Stop):
+        gs.main_simulate(["--scene", str(path), "--out", str(tmp_path / "u"), "--engine", "lammps", "--np", "2",
+                          "--drop-lubrication", "--quiet"])
+    assert seen["np"] == 2 and seen["drop_lubrication"] is True and seen["resume"] is False

@@ -519,46 +519,57 @@ class _Run:
 
     # -------------------------------------------------------------- main loop
     def loop(self, *, entered: bool, kill_at=None):
-        o = self.scene.output
-        total = sum(s.n_steps for s in self.stages)
-        t0 = time.perf_counter()
-        step0 = self.step
-        last_print = t0
-        stage_start = sum(s.n_steps for s in self.stages[: self.stage_index])
-        mid_stage = entered
-        while self.stage_index < len(self.stages):
-            st = self.stages[self.stage_index]
-            end = stage_start + st.n_steps
-            if not mid_stage:
-                self.enter_stage()
-            mid_stage = False
-            fp = o.shear_frame_period if (st.rate and o.shear_frame_period) else o.frame_period
-            lp = o.shear_log_period if (st.rate and o.shear_log_period) else o.log_period
-            while self.step < end:
-                nxt = min(end, _next_multiple(self.step, fp), _next_multiple(self.step, lp),
-                          _next_multiple(self.step, o.checkpoint_period), self.step + 5000)
-                self.advance(nxt - self.step)
-                if self.step % fp == 0:
-                    self.write_frame()
-                if self.step % lp == 0:
-                    self.write_log()
-                if self.step % o.checkpoint_period == 0 and self.step < end:
-                    self.checkpoint()
-                if kill_at is not None and self.step >= kill_at:
-                    raise _Killed(self.step)
-                now = time.perf_counter()
-                if self.progress and now - last_print > 2.0:
-                    last_print = now
-                    rate = (self.step - step0) / (now - t0)
-                    eta = (total - self.step) / max(rate, 1e-9)
-                    print(f"[gelnet simulate] {st.name:<11s} step {self.step:>9d}/{total} "
-                          f"{rate:8.0f} steps/s  ETA {_fmt_time(eta)}", file=sys.stderr, flush=True)
-            self.write_frame()
-            self.write_log()
-            self.stage_index += 1
-            stage_start = end
-            self.checkpoint()
-        return time.perf_counter() - t0, self.step - step0
+        return stage_loop(self, entered=entered, kill_at=kill_at, label="gelnet simulate")
+
+
+def stage_loop(r, *, entered: bool, kill_at=None, label: str = "gelnet simulate"):
+    """The protocol loop shared by the engines' runners (embedded, LAMMPS).
+
+    ``r`` has ``scene``, ``stages``, ``stage_index``, ``step``, ``progress`` and the methods ``enter_stage()``
+    (set up the stage; also writes the first frame at step 0 where the engine needs it), ``advance(n)``,
+    ``write_frame()``, ``write_log()``, ``checkpoint()``. Output and checkpoint periods, the kill hook of the
+    resume tests and the progress/ETA line are handled here once. Returns (wall seconds, steps run).
+    """
+    o = r.scene.output
+    total = sum(s.n_steps for s in r.stages)
+    t0 = time.perf_counter()
+    step0 = r.step
+    last_print = t0
+    stage_start = sum(s.n_steps for s in r.stages[: r.stage_index])
+    mid_stage = entered
+    while r.stage_index < len(r.stages):
+        st = r.stages[r.stage_index]
+        end = stage_start + st.n_steps
+        if not mid_stage:
+            r.enter_stage()
+        mid_stage = False
+        fp = o.shear_frame_period if (st.rate and o.shear_frame_period) else o.frame_period
+        lp = o.shear_log_period if (st.rate and o.shear_log_period) else o.log_period
+        while r.step < end:
+            nxt = min(end, _next_multiple(r.step, fp), _next_multiple(r.step, lp),
+                      _next_multiple(r.step, o.checkpoint_period), r.step + 5000)
+            r.advance(nxt - r.step)
+            if r.step % fp == 0:
+                r.write_frame()
+            if r.step % lp == 0:
+                r.write_log()
+            if r.step % o.checkpoint_period == 0 and r.step < end:
+                r.checkpoint()
+            if kill_at is not None and r.step >= kill_at:
+                raise _Killed(r.step)
+            now = time.perf_counter()
+            if r.progress and now - last_print > 2.0:
+                last_print = now
+                rate = (r.step - step0) / (now - t0)
+                eta = (total - r.step) / max(rate, 1e-9)
+                print(f"[{label}] {st.name:<11s} step {r.step:>9d}/{total} "
+                      f"{rate:8.0f} steps/s  ETA {_fmt_time(eta)}", file=sys.stderr, flush=True)
+        r.write_frame()
+        r.write_log()
+        r.stage_index += 1
+        stage_start = end
+        r.checkpoint()
+    return time.perf_counter() - t0, r.step - step0
 
 
 def stage_skin(stage: Stage, dt: float, Ly: float, *, base: float = SKIN) -> float:

@@ -30,8 +30,8 @@ from ..box import Box
 from ..errors import GelnetWarning, InvalidInputError, MissingDependencyError
 from . import _lammps_script as LS
 from ._engine import (
-    SCENE_FILE, STATUS_FILE, SimulationError, SimulationResult, Stage, _Killed, _next_multiple, _open_gsd, _Run,
-    _truncate_gsd, _fmt_time, build_system, contact_stability, stages,
+    SCENE_FILE, STATUS_FILE, SimulationError, SimulationResult, Stage, _open_gsd, _Run,
+    _truncate_gsd, build_system, contact_stability, stage_loop, stages,
 )
 from ._scene import Scene, load_scene
 
@@ -462,52 +462,21 @@ class _LammpsRun(_Run):
         return self.out / d["restart"]
 
     # -------------------------------------------------------------- main loop
-    def loop(self, *, entered: bool, kill_at=None):
-        o = self.scene.output
-        total = sum(s.n_steps for s in self.stages)
-        t0 = time.perf_counter()
-        step0 = self.step
-        last_print = t0
-        stage_start = sum(s.n_steps for s in self.stages[: self.stage_index])
-        mid_stage = entered
-        while self.stage_index < len(self.stages):
-            st = self.stages[self.stage_index]
-            end = stage_start + st.n_steps
-            if not mid_stage:
-                self.issue_stage(add_profile=True)
-                if self.step == 0:
-                    self.advance(0)
-                    self.write_frame()
-                    self.write_log()
-                    self.checkpoint()
-            mid_stage = False
-            fp = o.shear_frame_period if (st.rate and o.shear_frame_period) else o.frame_period
-            lp = o.shear_log_period if (st.rate and o.shear_log_period) else o.log_period
-            while self.step < end:
-                nxt = min(end, _next_multiple(self.step, fp), _next_multiple(self.step, lp),
-                          _next_multiple(self.step, o.checkpoint_period), self.step + 5000)
-                self.advance(nxt - self.step)
-                if self.step % fp == 0:
-                    self.write_frame()
-                if self.step % lp == 0:
-                    self.write_log()
-                if self.step % o.checkpoint_period == 0 and self.step < end:
-                    self.checkpoint()
-                if kill_at is not None and self.step >= kill_at:
-                    raise _Killed(self.step)
-                now = time.perf_counter()
-                if self.progress and self.rank == 0 and now - last_print > 2.0:
-                    last_print = now
-                    rate = (self.step - step0) / (now - t0)
-                    eta = (total - self.step) / max(rate, 1e-9)
-                    print(f"[gelnet simulate lammps] {st.name:<11s} step {self.step:>9d}/{total} "
-                          f"{rate:8.0f} steps/s  ETA {_fmt_time(eta)}", file=sys.stderr, flush=True)
+    def enter_stage(self):
+        self.issue_stage(add_profile=True)
+        if self.step == 0:
+            self.advance(0)
             self.write_frame()
             self.write_log()
-            self.stage_index += 1
-            stage_start = end
             self.checkpoint()
-        return time.perf_counter() - t0, self.step - step0
+
+    def loop(self, *, entered: bool, kill_at=None):
+        progress = self.progress
+        self.progress = progress and self.rank == 0     # one progress line per run, not per rank
+        try:
+            return stage_loop(self, entered=entered, kill_at=kill_at, label="gelnet simulate lammps")
+        finally:
+            self.progress = progress
 
 
 def _write_status(out: Path, scene: Scene, status: str, step: int, *, np_: int, wall=None, nsteps=None, n=None):

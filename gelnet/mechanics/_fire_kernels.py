@@ -133,8 +133,149 @@ def forces(x, i, j, radii, matrix, inverse, periodic, terms, out):
             out[c, 2] -= g * vz
     return energy
 
+#: Finders per block of the parallel force kernel. Blocks are fixed (independent of the number of
+#: threads), so the parallel kernel gives the same bits for any thread count.
+PARTICLE_BLOCK = 256
+
+
 @nb.njit(cache=True, nogil=True)
-def fire_chunk(x, v, f, state, i, j, radii, matrix, inverse, periodic, terms, x_ref, half_skin2, fmax2, max_steps, params):
+def pair_csr(pi, pj, n):
+    """Finder rows and partner incidence of a half pair list grouped by finder (``pi`` non-decreasing).
+
+    The pairs found by p are ``fstart[p]:fstart[p+1]``; ``inc[pstart[p]:pstart[p+1]]`` lists the pairs
+    q with ``pj[q] == p`` in increasing q. O(N + M), serial (once per pair-list build).
+    """
+    m = pi.shape[0]
+    fstart = np.zeros(n + 1, dtype=np.int64)
+    pstart = np.zeros(n + 1, dtype=np.int64)
+    for q in range(m):
+        fstart[pi[q] + 1] += 1
+        pstart[pj[q] + 1] += 1
+    for p in range(n):
+        fstart[p + 1] += fstart[p]
+        pstart[p + 1] += pstart[p]
+    fill = pstart[:-1].copy()
+    inc = np.empty(m, dtype=np.int64)
+    for q in range(m):
+        b = pj[q]
+        inc[fill[b]] = q
+        fill[b] += 1
+    return fstart, pstart, inc
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _pair_du(h, ai, aj, terms):
+    """(U, dU/dr) of one pair summed over the potential terms (0, 0 outside every range)."""
+    energy = 0.0
+    du = 0.0
+    for t in range(terms.shape[0]):
+        code = terms[t, 0]
+        rng = terms[t, 5]
+        if code == 0.0:
+            if h > rng:
+                continue
+            u0 = terms[t, 1] * (ai + aj) / 2.0 if terms[t, 3] != 0.0 else terms[t, 1]
+            kap = terms[t, 2]
+            e1 = np.exp(-kap * h)
+            e2 = e1 * e1
+            energy += u0 * (e2 - 2.0 * e1)
+            if terms[t, 4] != 0.0:
+                ec = np.exp(-kap * rng)
+                energy -= u0 * (ec * ec - 2.0 * ec)
+            du += 2.0 * kap * u0 * (e1 - e2)
+        elif code == 1.0:
+            if h > rng:
+                continue
+            xx = h - terms[t, 2]
+            energy += 0.5 * terms[t, 1] * xx * xx
+            du += terms[t, 1] * xx
+        else:
+            if h < 0.0:
+                energy += 0.5 * terms[t, 1] * h * h
+                du += terms[t, 1] * h
+    return energy, du
+
+
+@nb.njit(cache=True, nogil=True, parallel=True)
+def forces_parallel(x, pj, fstart, pstart, inc, radii, matrix, inverse, periodic, terms, out, pf, blk):
+    """Forces into ``out`` and the energy, on numba threads, the same bits for any thread count.
+
+    Pass 1 (parallel over fixed blocks of ``PARTICLE_BLOCK`` finders): the force of pair q on its
+    finder into ``pf[q]`` and, in pair order, into ``out[finder]``; the energy per block into
+    ``blk``. Pass 2 (parallel over particles): ``out[p] -= pf[q]`` over the pairs where p is the
+    partner, in increasing q. The block energies are added in block order. ``pf`` is (M, 3),
+    ``blk`` (ceil(N / PARTICLE_BLOCK),) scratch. Pairs as :func:`pair_csr` describes them.
+    """
+    n = x.shape[0]
+    nb_ = (n + PARTICLE_BLOCK - 1) // PARTICLE_BLOCK
+    for bk in nb.prange(nb_):
+        ep = 0.0
+        for a in range(bk * PARTICLE_BLOCK, min(n, (bk + 1) * PARTICLE_BLOCK)):
+            ai = radii[a]
+            sx = 0.0
+            sy = 0.0
+            sz = 0.0
+            for q in range(fstart[a], fstart[a + 1]):
+                c = pj[q]
+                d0 = x[c, 0] - x[a, 0]
+                d1 = x[c, 1] - x[a, 1]
+                d2 = x[c, 2] - x[a, 2]
+                s0 = inverse[0, 0] * d0 + inverse[0, 1] * d1 + inverse[0, 2] * d2
+                s1 = inverse[1, 0] * d0 + inverse[1, 1] * d1 + inverse[1, 2] * d2
+                s2 = inverse[2, 0] * d0 + inverse[2, 1] * d1 + inverse[2, 2] * d2
+                if periodic[0]:
+                    s0 -= np.rint(s0)
+                if periodic[1]:
+                    s1 -= np.rint(s1)
+                if periodic[2]:
+                    s2 -= np.rint(s2)
+                vx = matrix[0, 0] * s0 + matrix[0, 1] * s1 + matrix[0, 2] * s2
+                vy = matrix[1, 0] * s0 + matrix[1, 1] * s1 + matrix[1, 2] * s2
+                vz = matrix[2, 0] * s0 + matrix[2, 1] * s1 + matrix[2, 2] * s2
+                r = np.sqrt(vx * vx + vy * vy + vz * vz)
+                u, du = _pair_du(r - ai - radii[c], ai, radii[c], terms)
+                ep += u
+                g = du / r if du != 0.0 else 0.0
+                pf[q, 0] = g * vx
+                pf[q, 1] = g * vy
+                pf[q, 2] = g * vz
+                sx += g * vx
+                sy += g * vy
+                sz += g * vz
+            out[a, 0] = sx
+            out[a, 1] = sy
+            out[a, 2] = sz
+        blk[bk] = ep
+    for p in nb.prange(n):
+        fx = out[p, 0]
+        fy = out[p, 1]
+        fz = out[p, 2]
+        for k in range(pstart[p], pstart[p + 1]):
+            q = inc[k]
+            fx -= pf[q, 0]
+            fy -= pf[q, 1]
+            fz -= pf[q, 2]
+        out[p, 0] = fx
+        out[p, 1] = fy
+        out[p, 2] = fz
+    energy = 0.0
+    for bk in range(nb_):
+        energy += blk[bk]
+    return energy
+
+
+@nb.njit(cache=True, nogil=True)
+def _forces_any(x, i, j, radii, matrix, inverse, periodic, terms, out, fstart, pstart, inc, pf, blk):
+    """The serial kernel when ``fstart`` is empty, else the parallel one."""
+    if fstart.shape[0] == 0:
+        return forces(x, i, j, radii, matrix, inverse, periodic, terms, out)
+    return forces_parallel(x, j, fstart, pstart, inc, radii, matrix, inverse, periodic, terms, out, pf, blk)
+
+
+@nb.njit(cache=True, nogil=True)
+def fire_chunk(x, v, f, state, i, j, radii, matrix, inverse, periodic, terms, x_ref, half_skin2, fmax2, max_steps, params,
+               fstart, pstart, inc, pf, blk):
+    # fstart, pstart, inc, pf, blk: the parallel kernel's pair layout and scratch (empty: serial kernel)
     # state: [dt, alpha, n_pos, steps_done]
     # params: dt_max, dt_min, n_delay, f_inc, f_dec, alpha0, f_alpha, max_move
     dt_max, dt_min, n_delay, f_inc, f_dec, alpha0, f_alpha = (
@@ -142,7 +283,7 @@ def fire_chunk(x, v, f, state, i, j, radii, matrix, inverse, periodic, terms, x_
     max_move2 = params[7] * params[7]
     dt, alpha, n_pos = state[0], state[1], state[2]
     n = x.shape[0]
-    energy = forces(x, i, j, radii, matrix, inverse, periodic, terms, f)
+    energy = _forces_any(x, i, j, radii, matrix, inverse, periodic, terms, f, fstart, pstart, inc, pf, blk)
     status = 0  # 0 budget, 1 converged, 2 rebuild needed
     steps = 0
     while True:
@@ -201,7 +342,7 @@ def fire_chunk(x, v, f, state, i, j, radii, matrix, inverse, periodic, terms, x_
             if dd > half_skin2:
                 moved = True
         steps += 1
-        energy = forces(x, i, j, radii, matrix, inverse, periodic, terms, f)
+        energy = _forces_any(x, i, j, radii, matrix, inverse, periodic, terms, f, fstart, pstart, inc, pf, blk)
         if moved:
             status = 2
             break
@@ -316,5 +457,39 @@ def pair_forces_numba(x, i, j, radii, matrix, inverse, periodic, terms):
         np.asarray(periodic, dtype=np.bool_),
         np.ascontiguousarray(terms, dtype=np.float64),
         out,
+    )
+    return out, float(e)
+
+
+def parallel_layout(i, j, n):
+    """Pairs ordered by finder (stable) and the layout of :func:`forces_parallel`.
+
+    Returns ``(i, j, fstart, pstart, inc, pf, blk)`` with i, j reordered (non-decreasing i) and
+    the scratch arrays.
+    """
+    i = np.ascontiguousarray(i, dtype=np.int64)
+    j = np.ascontiguousarray(j, dtype=np.int64)
+    if len(i) > 1 and np.any(i[1:] < i[:-1]):
+        o = np.argsort(i, kind="stable")
+        i, j = i[o], j[o]
+    fstart, pstart, inc = pair_csr(i, j, n)
+    pf = np.empty((len(i), 3))
+    blk = np.empty((n + PARTICLE_BLOCK - 1) // PARTICLE_BLOCK)
+    return i, j, fstart, pstart, inc, pf, blk
+
+
+def pair_forces_parallel(x, i, j, radii, matrix, inverse, periodic, terms):
+    """Thread-parallel version of :func:`pair_forces_numpy` (same signature and result)."""
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    i, j, fstart, pstart, inc, pf, blk = parallel_layout(i, j, len(x))
+    out = np.empty_like(x)
+    e = forces_parallel(
+        x, j, fstart, pstart, inc,
+        np.ascontiguousarray(radii, dtype=np.float64),
+        np.ascontiguousarray(matrix, dtype=np.float64),
+        np.ascontiguousarray(inverse, dtype=np.float64),
+        np.asarray(periodic, dtype=np.bool_),
+        np.ascontiguousarray(terms, dtype=np.float64),
+        out, pf, blk,
     )
     return out, float(e)

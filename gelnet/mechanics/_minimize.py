@@ -17,6 +17,9 @@ __all__ = ["minimize", "MinimizeResult", "lowest_eigenvalues"]
 
 _FIRE = dict(n_delay=5, f_inc=1.1, f_dec=0.5, alpha0=0.25, f_alpha=0.99)
 _NEWTON_MAX_ITER = 50
+_EIG_MAXITER = 100  # ARPACK restarts in lowest_eigenvalues
+# empty layout: fire_chunk runs the serial force kernel
+_SERIAL = (np.empty(0, np.int64), np.empty(0, np.int64), np.empty(0, np.int64), np.empty((0, 3)), np.empty(0))
 
 
 @dataclass(frozen=True, eq=False)
@@ -39,11 +42,18 @@ class MinimizeResult:
     eigenvalues : (k,) ndarray
         The k lowest eigenvalues of the Hessian of the total energy at the result
         (empty if ``eigenvalues=0``). The three translations give zeros; floppy modes more.
+        Above 600 degrees of freedom ARPACK is capped (100 restarts) and may return fewer than k
+        (none, on 16k gels with many floppy modes); ``n_negative`` does not depend on them.
     n_negative : int
-        Eigenvalues below ``-eig_tol * mean|diag H|`` (a minimum has none).
+        Eigenvalues below ``-eig_tol * mean|diag H|`` (a minimum has none): counted from the dense
+        spectrum up to 600 degrees of freedom, above by the inertia of a symmetric sparse
+        factorisation (:func:`count_below`), which floppy zero modes cannot hide.
     seconds : float
     n_newton : int
         Newton polishing steps (0 with ``polish=None``).
+    fire_seconds, newton_seconds, eig_seconds : float
+        Wall time of the FIRE stage(s) (pair-list rebuilds included), of the Newton polish and of the
+        eigenvalue report (``seconds`` is the whole call).
     """
 
     frame: object = field(repr=False)
@@ -56,6 +66,9 @@ class MinimizeResult:
     n_negative: int
     seconds: float
     n_newton: int = 0
+    fire_seconds: float = 0.0
+    newton_seconds: float = 0.0
+    eig_seconds: float = 0.0
 
     @property
     def is_minimum(self) -> bool:
@@ -77,6 +90,9 @@ class MinimizeResult:
                     "n_negative": self.n_negative,
                     "lowest_eigenvalue": float(self.eigenvalues[0]) if len(self.eigenvalues) else np.nan,
                     "seconds": self.seconds,
+                    "fire_seconds": self.fire_seconds,
+                    "newton_seconds": self.newton_seconds,
+                    "eig_seconds": self.eig_seconds,
                 }
             ]
         )
@@ -124,6 +140,7 @@ def minimize(
     eigenvalues: int = 6,
     eig_tol: float = 1e-8,
     check: bool = True,
+    threads: int = 1,
 ) -> MinimizeResult:
     r"""Minimise E = sum over pairs of U(h) (+ a contact repulsion), bonds free to change: FIRE + Newton.
 
@@ -154,7 +171,8 @@ def minimize(
         little between rebuilds, so a wide skin costs few extra pairs and saves rebuilds).
     max_move : float, optional
         Largest displacement of any particle in one step (default skin / 4 with free bonds,
-        0.1 x the smallest radius with a fixed network): the step is
+        0.1 x the smallest radius with a fixed network, at most 1.5 / kappa with a Morse term:
+        0.1 let a kappa = 100 crystal with overlaps blow up): the step is
         scaled down when FIRE's velocity would move a particle further, which keeps quenches
         of overlapping starts stable.
     method : {"numba", "numpy"}
@@ -162,10 +180,11 @@ def minimize(
     polish : {"newton", None}, default "newton"
         ``"newton"``: FIRE only to a coarse force level ``polish_fmax``, then Newton steps on the
         sparse Hessian of the total energy (SuperLU of H + mu I, mu from 1e-10 mean|diag H|,
-        raised when a step is rejected; steps capped at ``max_move`` per particle; backtracking
-        on the energy; pair list rebuilt as in FIRE). If Newton fails to converge from there
-        (100 steps, or no descent), FIRE resumes to a 10x tighter coarse level and Newton is
-        tried again, down to FIRE alone at ``fmax``. ``None``: FIRE all the way to ``fmax``.
+        raised when a step is rejected or longer than the trust radius, which starts at
+        ``max_move`` and adapts; backtracking on the energy; pair list rebuilt as in FIRE). If
+        Newton fails to converge from there (50 steps, no descent, or the force above 10x its
+        start for 20 steps), FIRE resumes from Newton's last point to a 10x tighter coarse level
+        and Newton is tried again, down to FIRE alone at ``fmax``. ``None``: FIRE all the way.
     polish_fmax : float, optional
         Force level at which FIRE hands over to Newton. Default ``1e-5 f_scale`` with
         ``f_scale = k_max range / 6`` (``kappa U0_max`` for Morse: 1.44e-3 for ``Morse()`` with
@@ -177,6 +196,13 @@ def minimize(
         Relative tolerance (times mean |diag H|) below which an eigenvalue counts as negative.
     check : bool, default True
         Raise NotConvergedError when fmax is not reached in max_steps.
+    threads : int, default 1
+        Numba threads for the FIRE force loop (``method="numba"``). 1: the serial kernel. More:
+        the thread-parallel kernel (fixed blocks of finders, per-pair force slots gathered per
+        particle), which gives the same bits for any thread count > 1 (and agrees with the serial
+        kernel to round-off). On a machine whose cores are busy with other jobs the parallel
+        kernel is many times *slower* (threads wait at each step's barrier), hence the default; on
+        a quiet 2-core machine ``threads=2`` makes a 16k force call 1.5x faster.
 
     Returns
     -------
@@ -186,8 +212,9 @@ def minimize(
     -----
     Newton converges quadratically where FIRE converges linearly at a rate set by the softest
     mode: on gelgen gels FIRE alone needs ~1e5 steps to max|F| = 1e-8 at 2k particles, FIRE to
-    1.4e-3 plus ~30 Newton steps reaches the same energy (to 1e-15 relative) 4x faster (see
-    docs/mechanics.md for 2k and 16k timings).
+    1.4e-3 plus ~6 Newton steps reaches the same energy (to 1e-15 relative) 6x faster. Frames far
+    from a mechanical equilibrium (gelgen's 16k gel) restructure during the quench and need many
+    more FIRE steps whatever the hand-over (see docs/mechanics.md for 2k, 4k and 16k timings).
 
     FIRE 2.0 (Guenole et al., Comput. Mater. Sci. 175, 109584 (2020)): semi-implicit
     Euler, velocity mixing ``v <- (1 - alpha) v + alpha |v| F/|F|``, dt grows by 1.1 after 5
@@ -220,6 +247,7 @@ def minimize(
     polish_fmax = check_float(polish_fmax, "polish_fmax", func, low=0.0, low_inclusive=False, allow_none=True)
     eigenvalues = check_int(eigenvalues, "eigenvalues", func, low=0)
     eig_tol = check_float(eig_tol, "eig_tol", func, low=0.0)
+    threads = check_int(threads, "threads", func, low=1)
     box = frame.box
     radii = np.ascontiguousarray(frame.radii)
     terms = total._terms()
@@ -253,14 +281,10 @@ def minimize(
     max_move = check_float(max_move, "max_move", func, low=0.0, low_inclusive=False, allow_none=True)
     if max_move is None:
         max_move = 0.25 * skin if network is None else 0.1 * float(radii.min())
-    x = np.array(frame.unwrapped_positions if frame.images is not None else frame.positions, dtype=np.float64)
-    v = np.zeros_like(x)
-    f = np.zeros_like(x)
-    state = np.array([dt_max / 10.0, _FIRE["alpha0"], 0.0, 0.0])
-    params = np.array(
-        [dt_max, dt_max * 1e-3, _FIRE["n_delay"], _FIRE["f_inc"], _FIRE["f_dec"], _FIRE["alpha0"], _FIRE["f_alpha"],
-         max_move]
-    )
+        if network is not None and terms is not None:
+            kappas = [t[2] for t in terms if t[0] == 0]
+            if kappas:  # a Morse well is ~1/kappa wide: larger jumps blow stiff, overlapping starts apart
+                max_move = min(max_move, 1.5 / max(kappas))
     matrix, inverse = np.ascontiguousarray(box.matrix), np.ascontiguousarray(box.inverse)
     periodic = np.asarray(box.periodic, dtype=np.bool_)
     if network is not None:
@@ -276,7 +300,7 @@ def minimize(
         return _pairs(xx, box, radii, rng + skin)
 
     if method == "numba":
-        from ._fire_kernels import fire_chunk, forces
+        from ._fire_kernels import fire_chunk, forces, parallel_layout
 
         def force_energy(xx, i, j):
             out = np.empty_like(xx)
@@ -295,10 +319,17 @@ def minimize(
         [dt_max, dt_max * 1e-3, _FIRE["n_delay"], _FIRE["f_inc"], _FIRE["f_dec"], _FIRE["alpha0"], _FIRE["f_alpha"],
          max_move]
     )
-    counts = {"rebuilds": 0}
+    counts = {"rebuilds": 0, "fire_s": 0.0, "newton_s": 0.0}
 
     def fire(target):
         """FIRE from the current x to max|F| <= target; returns (status, energy, fnow) with status 1 converged."""
+        t_fire = time.perf_counter()
+        try:
+            return fire_loop(target)
+        finally:
+            counts["fire_s"] += time.perf_counter() - t_fire
+
+    def fire_loop(target):
         while True:
             if fixed_pairs is None:
                 pi, pj = build_pairs(x)
@@ -308,9 +339,14 @@ def minimize(
             x_ref = x.copy()
             budget = int(max_steps - state[3])
             if method == "numba":
+                if threads > 1:
+                    layout = parallel_layout(pi, pj, len(x))
+                    pi, pj = layout[0], layout[1]
+                else:
+                    layout = (None, None) + _SERIAL
                 status, energy, fnow = fire_chunk(
                     x, v, f, state, pi, pj, radii, matrix, inverse, periodic, terms_arr, x_ref, half_skin2,
-                    target * target, budget, params,
+                    target * target, budget, params, *layout[2:],
                 )
             else:
                 status, energy, fnow = _fire_chunk_numpy(
@@ -319,38 +355,54 @@ def minimize(
             if status != 2:
                 return int(status), float(energy), float(fnow)
 
-    n_newton = 0
-    if polish is None:
-        status, energy, fnow = fire(fmax)
-        converged = status == 1
-    else:
-        f_scale = kmax * (rng if rng else 0.1 * float(radii.min())) / 6.0  # kappa U0_max for Morse
-        coarse = max(fmax, polish_fmax if polish_fmax is not None else 1e-5 * f_scale)
-        converged = False
-        while True:
-            status, energy, fnow = fire(coarse)
-            if status != 1:  # FIRE step budget spent before the coarse level
-                break
-            if fnow <= fmax:
-                converged = True
-                break
-            out = newton_polish(
-                x, radii=radii, box=box, potential=total, force_energy=force_energy,
-                build_pairs=fixed_pairs if fixed_pairs is not None else build_pairs,
-                skin=skin if fixed_pairs is None else np.inf, fmax=fmax, max_iter=_NEWTON_MAX_ITER,
-                max_move=max_move,
-            )
-            n_newton += out["n_iter"]
-            counts["rebuilds"] += out["n_rebuilds"]
-            energy, fnow = out["energy"], out["max_force"]
-            if out["converged"]:
-                converged = True
-                break
-            # Newton failed from this start (indefinite Hessian, soft modes far from quadratic): FIRE on to a
-            # tighter coarse level and try again; at coarse == fmax this is FIRE alone.
-            v[:] = 0.0
-            state[0], state[1], state[2] = dt_max / 10.0, _FIRE["alpha0"], 0.0
-            coarse = max(fmax, 0.1 * min(coarse, fnow))
+    def stages():
+        n_newton = 0
+        if polish is None:
+            status, energy, fnow = fire(fmax)
+            converged = status == 1
+        else:
+            f_scale = kmax * (rng if rng else 0.1 * float(radii.min())) / 6.0  # kappa U0_max for Morse
+            coarse = max(fmax, polish_fmax if polish_fmax is not None else 1e-5 * f_scale)
+            converged = False
+            while True:
+                status, energy, fnow = fire(coarse)
+                if status != 1:  # FIRE step budget spent before the coarse level
+                    break
+                if fnow <= fmax:
+                    converged = True
+                    break
+                t_newton = time.perf_counter()
+                out = newton_polish(
+                    x, radii=radii, box=box, potential=total, force_energy=force_energy,
+                    build_pairs=fixed_pairs if fixed_pairs is not None else build_pairs,
+                    skin=skin if fixed_pairs is None else np.inf, fmax=fmax, max_iter=_NEWTON_MAX_ITER,
+                    max_move=max_move,
+                )
+                counts["newton_s"] += time.perf_counter() - t_newton
+                n_newton += out["n_iter"]
+                counts["rebuilds"] += out["n_rebuilds"]
+                energy, fnow = out["energy"], out["max_force"]
+                if out["converged"]:
+                    converged = True
+                    break
+                # Newton failed from this start (indefinite Hessian, soft modes far from quadratic): FIRE on to a
+                # tighter coarse level and try again; at coarse == fmax this is FIRE alone.
+                v[:] = 0.0
+                state[0], state[1], state[2] = dt_max / 10.0, _FIRE["alpha0"], 0.0
+                coarse = max(fmax, 0.1 * min(coarse, fnow))
+        return status, energy, fnow, n_newton, converged
+
+    threads_before = None
+    if method == "numba" and threads > 1:
+        import numba
+
+        threads_before = numba.get_num_threads()
+        numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+    try:
+        status, energy, fnow, n_newton, converged = stages()
+    finally:
+        if threads_before is not None:
+            numba.set_num_threads(threads_before)
     n_steps = int(state[3])
     n_rebuilds = counts["rebuilds"]
     if not converged and check:
@@ -363,6 +415,7 @@ def minimize(
     out = frame.replace(positions=wrapped, images=images, velocities=None)
     evals = np.empty(0)
     n_neg = 0
+    t_eig = time.perf_counter()
     if eigenvalues:
         from ..topology import ContactNetwork
 
@@ -372,8 +425,11 @@ def minimize(
         else:
             net = network
         if net.n_bonds:
-            evals, scale = lowest_eigenvalues(out, potential=total, network=net, k=eigenvalues)
-            n_neg = int((evals < -eig_tol * scale).sum())
+            evals, scale, H = lowest_eigenvalues(out, potential=total, network=net, k=eigenvalues, return_hessian=True)
+            if H.shape[0] <= _DENSE_EIG:
+                n_neg = int((evals < -eig_tol * scale).sum())
+            else:  # exact count by inertia: the k lowest can all be floppy zeros hiding a negative one
+                n_neg = count_below(H, -eig_tol * scale)
     return MinimizeResult(
         frame=out,
         converged=converged,
@@ -385,13 +441,53 @@ def minimize(
         n_negative=n_neg,
         seconds=time.perf_counter() - t0,
         n_newton=n_newton,
+        fire_seconds=counts["fire_s"],
+        newton_seconds=counts["newton_s"],
+        eig_seconds=time.perf_counter() - t_eig,
     )
 
 
-def lowest_eigenvalues(frame, *, potential, network, k=6):
+def count_below(H, threshold):
+    """Number of eigenvalues of the symmetric sparse ``H`` below ``threshold`` (< 0), by inertia.
+
+    Sylvester's law of inertia: the negative pivots of a symmetric factorisation
+    ``P^T (H - threshold I) P = L D L^T`` count the eigenvalues below ``threshold``. SuperLU in
+    symmetric mode (row permutation = column permutation, diagonal pivots, AMD on H + H^T) gives
+    ``D`` as the diagonal of U. One factorisation, no iteration, so floppy zero modes cannot hide a
+    negative eigenvalue as they can in a shift-invert Lanczos run. An exactly zero pivot moves the
+    threshold by 1e-3 of itself and retries.
+    """
+    import scipy.sparse as sp
+    import scipy.sparse.linalg as spla
+
+    m = H.shape[0]
+    eye = sp.eye_array(m, format="csc")
+    for _ in range(5):
+        try:
+            lu = spla.splu(
+                (H - threshold * eye).tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                options=dict(SymmetricMode=True),
+            )
+        except RuntimeError:  # exactly singular at this threshold
+            threshold *= 1.001
+            continue
+        d = lu.U.diagonal()
+        if np.all(d != 0.0) and np.all(np.isfinite(d)):
+            return int((d < 0).sum())
+        threshold *= 1.001
+    # repeated breakdown: the dense count
+    return int((np.linalg.eigvalsh(H.toarray()) < threshold).sum())
+
+
+_DENSE_EIG = 600
+
+
+def lowest_eigenvalues(frame, *, potential, network, k=6, return_hessian=False):
     """The ``k`` lowest eigenvalues of the Hessian of the bond energy and the scale mean|diag H|.
 
     Shift-invert Lanczos (scipy eigsh) about ``-1e-6 mean|diag H|``; dense eigvalsh below 600 dofs.
+    ARPACK is capped at 100 restarts (ncv = max(2k + 1, 40)); if it has not converged all ``k`` by then
+    the converged ones are returned (fewer than ``k``).
     """
     import scipy.sparse as sp
     import scipy.sparse.linalg as spla
@@ -402,15 +498,22 @@ def lowest_eigenvalues(frame, *, potential, network, k=6):
     m = H.shape[0]
     scale = float(np.abs(H.diagonal()).mean()) or 1.0
     k = min(k, m)
-    if m <= 600 or k >= m - 1:
-        return np.linalg.eigvalsh(H.toarray())[:k], scale
+    if m <= _DENSE_EIG or k >= m - 1:
+        lam = np.linalg.eigvalsh(H.toarray())[:k]
+        return (lam, scale, H) if return_hessian else (lam, scale)
     sigma = -1e-6 * scale
     K = (H - sigma * sp.eye_array(m, format="csr")).tocsc()
     lu = spla.splu(K, permc_spec="COLAMD")
     op = spla.LinearOperator((m, m), matvec=lu.solve, dtype=np.float64)
-    mu = spla.eigsh(op, k=k, which="LM", return_eigenvectors=False, tol=1e-8)
+    try:
+        # capped restarts: with many (near-)degenerate floppy modes next to the shift, ARPACK's default
+        # (10 m restarts) can run for many minutes; the converged part is what it returns then
+        mu = spla.eigsh(op, k=k, which="LM", return_eigenvectors=False, tol=1e-8, ncv=min(m - 1, max(2 * k + 1, 40)),
+                        maxiter=_EIG_MAXITER)
+    except spla.ArpackNoConvergence as exc:
+        mu = np.asarray(exc.eigenvalues)
     lam = np.sort(sigma + 1.0 / mu)
-    return lam, scale
+    return (lam, scale, H) if return_hessian else (lam, scale)
 
 
 def _forces_numpy(x, i, j, radii, box, potential):

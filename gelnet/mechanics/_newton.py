@@ -10,8 +10,11 @@ contribute nothing), the Hessian of the *total* energy is the sparse central-for
 with SuperLU (COLAMD ordering). ``mu`` starts at ``1e-10 mean|diag H|`` (a shift that makes the
 exactly singular H of translations, isolated and dangling particles factorisable: F has no
 component along exact zero modes, so the shift does not change the step there) and is raised
-Levenberg-Marquardt style when a step is rejected. Steps are capped to ``max_move`` per
-particle and accepted by a backtracking (Armijo) test on the energy; when the energy change is
+Levenberg-Marquardt style when a step is rejected. A step whose largest particle displacement
+exceeds the trust radius (``max_move`` to start, doubled after a full first-try step at the
+radius up to 8 ``max_move``, halved after backtracking) raises ``mu`` by 10 (up to 4 times)
+before it is shortened, so soft modes are damped rather than the whole step. Steps are
+accepted by a backtracking (Armijo) test on the energy; when the energy change is
 below its round-off (the last steps to max|F| ~ 1e-8 change E by ~1e-16 relative) a step is
 accepted if it lowers the force norm instead.
 """
@@ -23,6 +26,13 @@ import numpy as np
 from ._elastic import assemble_hessian
 
 __all__ = ["newton_polish"]
+
+#: Raises of mu (x10) per step before a step longer than the trust radius is shortened instead.
+_TRUST_TRIES = 4
+#: Consecutive steps with max|F| > 10 x its start after which Newton hands its configuration back to FIRE.
+_HIGH_STEPS = 20
+#: The trust radius grows from max_move up to this multiple of it (pair lists are rebuilt as needed).
+_RADIUS_GROWTH = 8.0
 
 
 def _pair_hessian(x, pi, pj, radii, box, potential):
@@ -81,13 +91,14 @@ def newton_polish(x, *, radii, box, potential, force_energy, build_pairs, skin, 
         pi, pj = build_pairs(x)
         n_rebuilds += 1
     x_ref = x.copy()
-    x_start = x.copy()
     F, E = force_energy(x, pi, pj)
     fnow = f_start = float(np.sqrt((F * F).sum(axis=1).max()))
     n_iter = n_factor = 0
     m = 3 * len(x)
     eye = sp.eye_array(m, format="csc")
     mu_rel = 1e-10
+    n_high = 0
+    radius = max_move
     reason = "converged"
     while fnow > fmax:
         if n_iter >= max_iter:
@@ -100,6 +111,7 @@ def newton_polish(x, *, radii, box, potential, force_energy, build_pairs, skin, 
         # round-off level of the energy: sum of |U| times a few ulp
         e_tol = 1e3 * np.finfo(float).eps * max(abs(E), 1.0)
         accepted = False
+        n_trust = 0
         while not accepted:
             if mu_rel > 1e2:
                 reason = "no descent"
@@ -119,8 +131,15 @@ def newton_polish(x, *, radii, box, potential, force_energy, build_pairs, skin, 
                 mu_rel *= 100.0
                 continue
             step = float(np.sqrt((dx * dx).sum(axis=1).max()))
-            t = min(1.0, max_move / step) if step > 0 else 1.0
-            for _ in range(12):
+            if step > radius and n_trust < _TRUST_TRIES:
+                # trust region: a step longer than the radius comes from soft modes; damp them (raise mu)
+                # instead of shortening the whole step, which would also shorten its stiff part
+                n_trust += 1
+                mu_rel = max(mu_rel * 10.0, 1e-8)
+                continue
+            t = min(1.0, radius / step) if step > 0 else 1.0
+            at_radius = t < 1.0 or step > 0.9 * radius
+            for trial in range(12):
                 y = x + t * dx
                 if fixed is False and ((y - x_ref) ** 2).sum(axis=1).max() > half_skin2:
                     pi2, pj2 = build_pairs(y)
@@ -137,6 +156,11 @@ def newton_polish(x, *, radii, box, potential, force_energy, build_pairs, skin, 
                 mu_rel *= 100.0
         if not accepted:
             break
+        # trust radius: grows after a first-try step that reached it, shrinks after backtracking
+        if trial == 0 and at_radius:
+            radius = min(2.0 * radius, _RADIUS_GROWTH * max_move)
+        elif trial > 0:
+            radius = max(0.5 * radius, max_move)
         x[:] = y
         if pi2 is not pi:
             pi, pj = pi2, pj2
@@ -144,17 +168,15 @@ def newton_polish(x, *, radii, box, potential, force_energy, build_pairs, skin, 
             n_rebuilds += 1
         F, E = F2, E2
         fnow = float(np.sqrt((F * F).sum(axis=1).max()))
-        if fnow > 10.0 * f_start:
-            # the energy fell but the forces grew: the network is restructuring (negative curvature
-            # along the path), outside Newton's basin. Give the start back to FIRE.
-            x[:] = x_start
-            pi, pj = (build_pairs if fixed else build_pairs(x))
-            F, E = force_energy(x, pi, pj)
-            fnow = f_start
+        n_high = n_high + 1 if fnow > 10.0 * f_start else 0
+        if n_high >= _HIGH_STEPS:
+            # the energy fell but the forces stayed high: the network is restructuring (negative curvature
+            # along the path), outside Newton's basin. FIRE goes on from here (every accepted step lowered
+            # the energy, so nothing is lost).
             reason = "restructuring"
             break
         # full steps: go back towards pure Newton; damped ones keep the shift
-        mu_rel = max(1e-10, mu_rel * 0.01) if t == 1.0 else mu_rel
+        mu_rel = max(1e-10, mu_rel * 0.1) if t == 1.0 else mu_rel
     return dict(
         converged=fnow <= fmax,
         energy=float(E),

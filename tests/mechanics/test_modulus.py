@@ -72,12 +72,46 @@ def test_spring_network_matches_finite_difference_shear(rng):
     assert res.diagnostics.residual < 1e-8
 
 
+def _linear_response_modulus(model, x, eps=1e-5):
+    """(1/V)(d^2E/dgamma^2 at fixed fractional positions - Xi . H^+ Xi) from the independent model alone:
+    the affine term and Xi = d grad / d gamma by central differences, H numerically, a dense pseudo-inverse."""
+    from mechanics.mech_reference import fd_first_derivative, fd_second_derivative, sheared
+
+    def at(g):
+        box, y = sheared(model.box, x, g)
+        return box, y
+
+    affine = fd_second_derivative(lambda g: model.energy(at(g)[1], at(g)[0]), eps)
+    xi = np.array([fd_first_derivative(lambda g: model.gradient(at(g)[1], at(g)[0])[k], eps) for k in range(len(x))])
+    u = np.linalg.pinv(model.numeric_hessian(x), rcond=1e-10, hermitian=True) @ xi
+    return (affine - xi @ u) / model.box.volume
+
+
 @pytest.mark.parametrize("kappa", [60.0, 100.0, 200.0])
 def test_stiff_morse_network_matches_finite_difference_shear(kappa, rng):
-    frame, net, model, pot = _morse_crystal(rng, kappa)
-    res = shear_modulus(frame, potential=pot, network=net)
-    assert np.isfinite(res.G) and res.G_NA > 0
-    fd = relaxed_modulus(model, frame.positions.ravel(), eps=2e-4 * 60 / kappa)
+    """G_full against (a) the linear response computed numerically from the independent model, and (b) the
+    relaxed-energy finite difference d^2E/dgamma^2 / V at two strain steps.
+
+    (b) needs the sheared states to relax smoothly: a rare draw (seen at kappa = 60, GELNET_TEST_SEED=1035484270) sits near a
+    bifurcation of a soft mode, where relaxations at strain 1e-4 land on different branches and the finite
+    difference changes with the step (measured: 4653 / 8669 / 10165 at eps = 1e-4 / 2e-4 / 5e-4 while the linear
+    response, by (a) and by gelnet, is 10328.0154). Such draws are detected by the step test and replaced by
+    the next draw of the same generator; (a) is checked on every draw."""
+    for _ in range(4):
+        frame, net, model, pot = _morse_crystal(rng, kappa)
+        res = shear_modulus(frame, potential=pot, network=net)
+        assert np.isfinite(res.G) and res.G_NA > 0
+        x = frame.positions.ravel()
+        assert res.G_full == pytest.approx(_linear_response_modulus(model, x), rel=1e-6)
+        eps = 2e-4 * 60 / kappa
+        try:
+            fd, fd_half = relaxed_modulus(model, x, eps=eps), relaxed_modulus(model, x, eps=eps / 2)
+        except AssertionError:  # a relaxation stalled: the draw is at a bifurcation
+            continue
+        if abs(fd - fd_half) <= 1e-5 * abs(fd):
+            break
+    else:
+        pytest.fail("four draws in a row had no smooth relaxed energy under shear")
     assert res.G_full == pytest.approx(fd, rel=1e-4)
 
 

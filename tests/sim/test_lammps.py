@@ -12,6 +12,7 @@ from gelnet.box import Box
 from gelnet.sim import _lammps_script as LS
 from gelnet.sim import _reference as R
 from gelnet.sim._engine import Stage, _Killed, build_system, pair_table, stages
+from gelnet.sim._engine import pair_forces_on as embedded_pair_forces_on
 
 from .conftest import tiny
 
@@ -192,12 +193,16 @@ def test_forces_match_the_embedded_law_on_random_tilted_configurations(fidelity,
         fr, wr, npairs = _reference_forces(sc, st, pos, typ, box, vel)
         assert npairs > 0
         scale = np.abs(fr).max()
+        # the embedded engine's own kernels on the same configuration (the engine-vs-LAMMPS comparison)
+        fe, we = embedded_pair_forces_on(sc, st, pos, typ, box, vel=vel)
+        assert np.abs(fe - fr).max() <= 1e-10 * scale and np.abs(we - wr).max() <= 1e-10 * np.abs(wr).max()
         for contact, tol in (("table", 1e-7), ("lepton", 1e-10)):
             if contact == "table" and st.name == "equilibrate":
                 continue  # the same contact table as "gelate"; saves a table read
             f, w = pair_forces_on(sc, st, pos, typ, box, vel=vel, contact=contact)
+            assert np.abs(f - fe).max() <= tol * scale, (st.name, contact)
+            assert np.abs(w - we).max() <= tol * np.abs(we).max(), (st.name, contact)
             assert np.abs(f - fr).max() <= tol * scale, (st.name, contact)
-            assert np.abs(w - wr).max() <= tol * np.abs(wr).max(), (st.name, contact)
 
 
 @needs_lammps

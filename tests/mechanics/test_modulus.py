@@ -62,13 +62,18 @@ def test_spring_network_matches_finite_difference_shear(rng):
     """(1/V) d^2E/dgamma^2 of the relaxed network (bonds fixed) = G_A_full - G_NA = G_full, to 1e-4.
 
     The network is prestressed, so the paper's G = G_A - G_NA differs from it by sigma_yy."""
-    frame, net, model = _spring_network(rng)
-    res = shear_modulus(frame, potential=HarmonicSpring(k=1.0), network=net)
+    for _ in range(4):
+        frame, net, model = _spring_network(rng)
+        res = shear_modulus(frame, potential=HarmonicSpring(k=1.0), network=net)
+        # the check means something when the non-affine and the stress terms both matter at the 1e-4 tolerance;
+        # a draw where they do not (e.g. |sigma_yy| = 8e-4 G_A at GELNET_TEST_SEED=60444754) is replaced
+        if res.G_NA > 0.1 * res.G_A and abs(res.sigma_yy) > 1e-3 * res.G_A:
+            break
+    else:
+        pytest.fail("four draws in a row without a significant non-affine and stress term")
     fd = relaxed_modulus(model, frame.positions.ravel(), eps=1e-4)
     assert res.G_full == pytest.approx(fd, rel=1e-4)
     assert res.G_full == pytest.approx(res.G + res.sigma_yy, rel=1e-12)
-    assert res.G_NA > 0.1 * res.G_A  # the non-affine term matters here
-    assert abs(res.sigma_yy) > 1e-3 * res.G_A  # and so does the stress term
     assert res.diagnostics.residual < 1e-8
 
 

@@ -102,8 +102,13 @@ def test_search_exhaustive_tie_goes_to_smallest_k():
 
 def test_gmm_search_matches_exhaustive_on_planted_blobs(rng):
     k_true = int(rng.integers(2, 6))
-    # well separated blobs with enough points per component that no fit degenerates
-    centres = rng.normal(scale=12.0, size=(k_true, 4))
+    # well separated blobs (centres >= 12 sigma apart, so no point of one blob is nearer another: a draw of
+    # normal(scale=12) centres can put two blobs within a few sigma) with enough points that no fit degenerates
+    while True:
+        centres = rng.normal(scale=12.0, size=(k_true, 4))
+        d = np.linalg.norm(centres[:, None] - centres[None], axis=-1)[np.triu_indices(k_true, 1)]
+        if d.min() >= 12.0:
+            break
     pts = np.concatenate([c + rng.normal(size=(60, 4)) for c in centres])
     truth = np.repeat(np.arange(k_true), 60)
     seed = int(rng.integers(2**31))

@@ -197,7 +197,8 @@ def _cmd_demo(args) -> int:
 
     out = Path(args.out)
     sim_out = out / "sim"
-    rc = _cmd_simulate(args, ["--scene", "demo", "--out", str(sim_out), "--seed", str(args.seed), "--resume"] + (["--quiet"] if args.quiet else []))
+    seed = [] if args.seed is None else ["--seed", str(args.seed)]
+    rc = _cmd_simulate(args, ["--scene", "demo", "--out", str(sim_out), *seed, "--resume"] + (["--quiet"] if args.quiet else []))
     if rc:
         return rc
     trajs = sorted(sim_out.rglob("trajectory.gsd"), key=lambda p: p.stat().st_mtime)
@@ -206,7 +207,8 @@ def _cmd_demo(args) -> int:
         return 1
     frame = io.read_frame(trajs[-1], index=-1)
     # the demo gel is a thermal frame: quench it so that the modulus split is the paper's athermal one
-    summary = analyze_frame(frame, out / "analysis", delta=args.delta, seed=args.seed, quiet=args.quiet, quench=True)
+    summary = analyze_frame(frame, out / "analysis", delta=args.delta, seed=0 if args.seed is None else args.seed,
+                            quiet=args.quiet, quench=True)
     print(json.dumps(summary, indent=2, default=str))
     _say(args, f"demo gel: {trajs[-1]}; analysis: {out / 'analysis'}")
     return 0
@@ -272,7 +274,8 @@ def _parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("demo", help="make the small demo gel and analyse it")
     p.add_argument("--out", default="gelnet-demo", help="output directory (default ./gelnet-demo)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=None,
+                   help="simulation seed (default: the demo scene's, which makes gelnet.datasets.demo_gel()) and analysis seed (default 0)")
     p.add_argument("--delta", type=float, default=0.05)
     p.add_argument("--quiet", action="store_true")
     return ap

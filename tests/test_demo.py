@@ -21,6 +21,11 @@ def test_demo_end_to_end(tmp_path, monkeypatch):
     assert summary["largest_component_fraction"] > 0.9
     assert summary["classes"] == ["tetrahedra", "bipyramids", "ebc", "bridges"]
     assert summary["params"]["quench"] is True
+    # the demo simulates the demo scene itself (its own seed), i.e. the gel shipped as gelnet.datasets.demo_gel()
+    import gelnet.sim as gs
+
+    ran = gs.Scene.from_toml(out / "sim" / "scene.toml")
+    assert ran.run_id == gs.load_scene("demo").run_id == gelnet.datasets.demo_gel_info()["run_id"]
     table = pd.read_csv(out / "analysis" / "bonds.csv")
     frame = gelnet.io.read_frame(out / "sim" / "trajectory.gsd")
     assert set(table["kind"]) <= {"SS", "SL", "LL"} and frame.n_particles == summary["particles"]

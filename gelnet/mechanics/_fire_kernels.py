@@ -78,7 +78,6 @@ def forces(x, i, j, radii, matrix, inverse, periodic, terms, out):
         out[p, 1] = 0.0
         out[p, 2] = 0.0
     energy = 0.0
-    m = terms.shape[0]
     d = np.empty(3)
     s = np.empty(3)
     for b in range(i.shape[0]):
@@ -97,32 +96,8 @@ def forces(x, i, j, radii, matrix, inverse, periodic, terms, out):
         ai = radii[a]
         aj = radii[c]
         h = r - ai - aj
-        du = 0.0
-        for t in range(m):
-            code = terms[t, 0]
-            rng = terms[t, 5]
-            if code == 0.0:
-                if h > rng:
-                    continue
-                u0 = terms[t, 1] * (ai + aj) / 2.0 if terms[t, 3] != 0.0 else terms[t, 1]
-                kap = terms[t, 2]
-                e1 = np.exp(-kap * h)
-                e2 = e1 * e1
-                energy += u0 * (e2 - 2.0 * e1)
-                if terms[t, 4] != 0.0:
-                    ec = np.exp(-kap * rng)
-                    energy -= u0 * (ec * ec - 2.0 * ec)
-                du += 2.0 * kap * u0 * (e1 - e2)
-            elif code == 1.0:
-                if h > rng:
-                    continue
-                xx = h - terms[t, 2]
-                energy += 0.5 * terms[t, 1] * xx * xx
-                du += terms[t, 1] * xx
-            else:
-                if h < 0.0:
-                    energy += 0.5 * terms[t, 1] * h * h
-                    du += terms[t, 1] * h
+        e, du = _pair_du(h, ai, aj, terms)
+        energy += e
         if du != 0.0:
             g = du / r
             out[a, 0] += g * vx

@@ -18,7 +18,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from ..topology._contact_kernels import sort_into_cells
+from ..topology._contact_kernels import neighbour_cells, sort_into_cells
 
 
 
@@ -357,60 +357,34 @@ def neighbor_pairs(s, matrix, periodic, ncell, lo, span, radii, gap):
     d = np.empty(3)
     seen = np.empty(27, dtype=np.int64)
     for p in range(n):
-        nseen = 0
-        for a in range(-1, 2):
-            ca = cidx[p, 0] + a
-            if periodic[0]:
-                ca = ca % n0
-            elif ca < 0 or ca >= n0:
-                continue
-            for b in range(-1, 2):
-                cb = cidx[p, 1] + b
-                if periodic[1]:
-                    cb = cb % n1
-                elif cb < 0 or cb >= n1:
+        nseen = neighbour_cells(cidx[p, 0], cidx[p, 1], cidx[p, 2], n0, n1, n2, periodic, seen)
+        for u in range(nseen):
+            c = seen[u]
+            for t in range(start[c], start[c + 1]):
+                q = order[t]
+                if q <= p:
                     continue
-                for e in range(-1, 2):
-                    ce = cidx[p, 2] + e
-                    if periodic[2]:
-                        ce = ce % n2
-                    elif ce < 0 or ce >= n2:
-                        continue
-                    c = (ca * n1 + cb) * n2 + ce
-                    dup = False
-                    for t in range(nseen):
-                        if seen[t] == c:
-                            dup = True
-                            break
-                    if dup:
-                        continue
-                    seen[nseen] = c
-                    nseen += 1
-                    for t in range(start[c], start[c + 1]):
-                        q = order[t]
-                        if q <= p:
-                            continue
-                        for k in range(3):
-                            d[k] = s[q, k] - s[p, k]
-                            if periodic[k]:
-                                d[k] -= np.rint(d[k])
-                        x = matrix[0, 0] * d[0] + matrix[0, 1] * d[1] + matrix[0, 2] * d[2]
-                        y = matrix[1, 0] * d[0] + matrix[1, 1] * d[1] + matrix[1, 2] * d[2]
-                        z = matrix[2, 0] * d[0] + matrix[2, 1] * d[1] + matrix[2, 2] * d[2]
-                        h = np.sqrt(x * x + y * y + z * z) - radii[p] - radii[q]
-                        if h > gap:
-                            continue
-                        if m == cap:
-                            cap *= 2
-                            ni = np.empty(cap, dtype=np.int64)
-                            nj = np.empty(cap, dtype=np.int64)
-                            ni[:m] = out_i[:m]
-                            nj[:m] = out_j[:m]
-                            out_i = ni
-                            out_j = nj
-                        out_i[m] = p
-                        out_j[m] = q
-                        m += 1
+                for k in range(3):
+                    d[k] = s[q, k] - s[p, k]
+                    if periodic[k]:
+                        d[k] -= np.rint(d[k])
+                x = matrix[0, 0] * d[0] + matrix[0, 1] * d[1] + matrix[0, 2] * d[2]
+                y = matrix[1, 0] * d[0] + matrix[1, 1] * d[1] + matrix[1, 2] * d[2]
+                z = matrix[2, 0] * d[0] + matrix[2, 1] * d[1] + matrix[2, 2] * d[2]
+                h = np.sqrt(x * x + y * y + z * z) - radii[p] - radii[q]
+                if h > gap:
+                    continue
+                if m == cap:
+                    cap *= 2
+                    ni = np.empty(cap, dtype=np.int64)
+                    nj = np.empty(cap, dtype=np.int64)
+                    ni[:m] = out_i[:m]
+                    nj[:m] = out_j[:m]
+                    out_i = ni
+                    out_j = nj
+                out_i[m] = p
+                out_j[m] = q
+                m += 1
     return out_i[:m].copy(), out_j[:m].copy()
 
 

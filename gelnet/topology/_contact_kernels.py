@@ -23,6 +23,44 @@ def _minimg(d, periodic):
         if periodic[k]:
             d[k] -= np.rint(d[k])
 
+@nb.njit(cache=True, nogil=True, inline="always")
+def neighbour_cells(ca0, cb0, ce0, n0, n1, n2, periodic, seen):
+    """The distinct cells of the 3 x 3 x 3 stencil around cell (ca0, cb0, ce0), into ``seen``; returns how many.
+
+    Periodic axes wrap; open axes drop cells outside the grid; an axis with fewer than 3 cells would visit a
+    cell twice, so duplicates are dropped (order: a, b, e from -1 to 1, the first visit kept).
+    """
+    nseen = 0
+    for a in range(-1, 2):
+        ca = ca0 + a
+        if periodic[0]:
+            ca = ca % n0
+        elif ca < 0 or ca >= n0:
+            continue
+        for b in range(-1, 2):
+            cb = cb0 + b
+            if periodic[1]:
+                cb = cb % n1
+            elif cb < 0 or cb >= n1:
+                continue
+            for e in range(-1, 2):
+                ce = ce0 + e
+                if periodic[2]:
+                    ce = ce % n2
+                elif ce < 0 or ce >= n2:
+                    continue
+                c = (ca * n1 + cb) * n2 + ce
+                dup = False
+                for t in range(nseen):
+                    if seen[t] == c:
+                        dup = True
+                        break
+                if not dup:
+                    seen[nseen] = c
+                    nseen += 1
+    return nseen
+
+
 @nb.njit(cache=True, parallel=True, nogil=True)
 def cell_pairs(s, matrix, periodic, ncell, lo, span, rcut, radii, delta):
     n = s.shape[0]
@@ -57,62 +95,36 @@ def cell_pairs(s, matrix, periodic, ncell, lo, span, rcut, radii, delta):
                 pos = offs[p]
             d = np.empty(3, dtype=np.float64)
             seen = np.empty(27, dtype=np.int64)
-            nseen = 0
-            for a in range(-1, 2):
-                ca = cs[p, 0] + a
-                if periodic[0]:
-                    ca = ca % n0
-                elif ca < 0 or ca >= n0:
-                    continue
-                for b in range(-1, 2):
-                    cb = cs[p, 1] + b
-                    if periodic[1]:
-                        cb = cb % n1
-                    elif cb < 0 or cb >= n1:
+            nseen = neighbour_cells(cs[p, 0], cs[p, 1], cs[p, 2], n0, n1, n2, periodic, seen)
+            for u in range(nseen):
+                c = seen[u]
+                for q in range(max(start[c], p + 1), start[c + 1]):
+                    for k in range(3):
+                        d[k] = ss[q, k] - ss[p, k]
+                    _minimg(d, periodic)
+                    x = matrix[0, 0] * d[0] + matrix[0, 1] * d[1] + matrix[0, 2] * d[2]
+                    y = matrix[1, 1] * d[1] + matrix[1, 2] * d[2]
+                    z = matrix[2, 2] * d[2]
+                    r2 = x * x + y * y + z * z
+                    if r2 > r2max:
                         continue
-                    for e in range(-1, 2):
-                        ce = cs[p, 2] + e
-                        if periodic[2]:
-                            ce = ce % n2
-                        elif ce < 0 or ce >= n2:
-                            continue
-                        c = (ca * n1 + cb) * n2 + ce
-                        dup = False
-                        for t in range(nseen):
-                            if seen[t] == c:
-                                dup = True
-                                break
-                        if dup:
-                            continue
-                        seen[nseen] = c
-                        nseen += 1
-                        for q in range(max(start[c], p + 1), start[c + 1]):
-                            for k in range(3):
-                                d[k] = ss[q, k] - ss[p, k]
-                            _minimg(d, periodic)
-                            x = matrix[0, 0] * d[0] + matrix[0, 1] * d[1] + matrix[0, 2] * d[2]
-                            y = matrix[1, 1] * d[1] + matrix[1, 2] * d[2]
-                            z = matrix[2, 2] * d[2]
-                            r2 = x * x + y * y + z * z
-                            if r2 > r2max:
-                                continue
-                            h = np.sqrt(r2) - rs[p] - rs[q]
-                            if h > delta:
-                                continue
-                            if pass_ == 1:
-                                op, oq = order[p], order[q]
-                                sg = 1.0
-                                if op > oq:
-                                    op, oq = oq, op
-                                    sg = -1.0
-                                out_i[pos] = op
-                                out_j[pos] = oq
-                                out_v[pos, 0] = sg * x
-                                out_v[pos, 1] = sg * y
-                                out_v[pos, 2] = sg * z
-                                out_h[pos] = h
-                                pos += 1
-                            cnt += 1
+                    h = np.sqrt(r2) - rs[p] - rs[q]
+                    if h > delta:
+                        continue
+                    if pass_ == 1:
+                        op, oq = order[p], order[q]
+                        sg = 1.0
+                        if op > oq:
+                            op, oq = oq, op
+                            sg = -1.0
+                        out_i[pos] = op
+                        out_j[pos] = oq
+                        out_v[pos, 0] = sg * x
+                        out_v[pos, 1] = sg * y
+                        out_v[pos, 2] = sg * z
+                        out_h[pos] = h
+                        pos += 1
+                    cnt += 1
             if pass_ == 0:
                 nper[p] = cnt
     return out_i, out_j, out_v, out_h

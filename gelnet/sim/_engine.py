@@ -708,6 +708,18 @@ def contact_stability(scene: Scene) -> float:
     return worst
 
 
+def check_same_run(out: Path, scene: Scene) -> None:
+    """Refuse to resume ``out`` with another scene than the one it holds (run ids differ)."""
+    old = out / SCENE_FILE
+    if old.exists():
+        prev = Scene.from_toml(old)
+        if prev.run_id != scene.run_id:
+            raise SimulationError(
+                f"{out} holds run {prev.run_id} ({prev.name}); this scene is run {scene.run_id}. "
+                "Resume with the same scene, or choose another --out."
+            )
+
+
 def _default_out(scene: Scene) -> Path:
     return Path("runs") / f"{scene.name}-{scene.run_id}"
 
@@ -805,14 +817,7 @@ def run(scene, *, engine: str | None = None, out=None, resume: bool = False, pro
     ck = out / CHECKPOINT
     r = _Run(scene, out, progress=progress)
     if resume and ck.exists():
-        old = out / SCENE_FILE
-        if old.exists():
-            prev = Scene.from_toml(old)
-            if prev.run_id != scene.run_id:
-                raise SimulationError(
-                    f"{out} holds run {prev.run_id} ({prev.name}); this scene is run {scene.run_id}. "
-                    "Resume with the same scene, or choose another --out."
-                )
+        check_same_run(out, scene)
         r.restore()
         entered = r.step > sum(s.n_steps for s in r.stages[: r.stage_index])
         r.gsd = _open_gsd(out / scene.output.gsd, "a")

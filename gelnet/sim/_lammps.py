@@ -31,7 +31,7 @@ from ..errors import GelnetWarning, InvalidInputError, MissingDependencyError
 from . import _lammps_script as LS
 from ._engine import (
     SCENE_FILE, STATUS_FILE, SimulationError, SimulationResult, Stage, _open_gsd, _Run,
-    _truncate_gsd, build_system, contact_stability, stage_loop, stages,
+    _truncate_gsd, build_system, check_same_run, contact_stability, stage_loop, stages,
 )
 from ._scene import Scene, load_scene
 
@@ -500,14 +500,7 @@ def _run_here(scene: Scene, out: Path, *, resume: bool, progress: bool, drop_lub
     ck = out / LAMMPS_CHECKPOINT
     r = _LammpsRun(scene, out, progress=progress, drop_lubrication=drop_lubrication, neighbor=neighbor)
     if resume and ck.exists():
-        old = out / SCENE_FILE
-        if old.exists():
-            prev = Scene.from_toml(old)
-            if prev.run_id != scene.run_id:
-                raise SimulationError(
-                    f"{out} holds run {prev.run_id} ({prev.name}); this scene is run {scene.run_id}. "
-                    "Resume with the same scene, or choose another --out."
-                )
+        check_same_run(out, scene)
         r.open()
         restart = r.restore()
         r.start_from_restart(restart)

@@ -29,6 +29,18 @@ from gelgen import gel_network  # noqa: E402
 from gelnet.topology import bipyramids, edge_betweenness, tetrahedra, top_fraction  # noqa: E402
 
 
+def _networkx_ebc(net, b):
+    """networkx's exact EBC of the network: (seconds, max relative difference from ``b``)."""
+    import networkx as nx
+
+    G = net.to_networkx()
+    t0 = time.perf_counter()
+    ref = nx.edge_betweenness_centrality(G, normalized=False)
+    t_nx = time.perf_counter() - t0
+    r = np.array([ref[(a, c)] if (a, c) in ref else ref[(c, a)] for a, c in zip(net.i.tolist(), net.j.tolist())])
+    return t_nx, float(np.max(np.abs(r - b) / np.abs(r).max()))
+
+
 def warm_up(net):
     """Compile / load every kernel variant: batched and one-source, serial and parallel."""
     for k in (10, 200, 400, 2000):
@@ -94,12 +106,8 @@ def main(argv=None):
             diffs.append(np.max(np.abs(bi - b) / np.abs(bi).max()))
         t_nx = float("nan")
         if n == 2000:
-            G = net.to_networkx()
-            t0 = time.perf_counter()
-            ref = nx.edge_betweenness_centrality(G, normalized=False)
-            t_nx = time.perf_counter() - t0
-            r = np.array([ref[(a, c)] if (a, c) in ref else ref[(c, a)] for a, c in zip(net.i.tolist(), net.j.tolist())])
-            diffs.append(np.max(np.abs(r - b) / np.abs(r).max()))
+            t_nx, err = _networkx_ebc(net, b)
+            diffs.append(err)
         z = 2 * net.n_bonds / net.n_particles
         print(f"| {net.n_particles} | {net.n_bonds} | {z:.2f} | {tet.count} | {t_tet * 1e3:.1f} ms | "
               f"{t_ig_cl * 1e3:.0f} ms | {bp.count} ({t_bp * 1e3:.1f} ms) | {t_ebc:.2f} s | {t_ig:.1f} s | {t_nx:.1f} s | "
@@ -159,12 +167,8 @@ def ebc_only():
         diffs = [np.max(np.abs(bi - b) / np.abs(bi).max())]
         t_nx = float("nan")
         if n == 2000:
-            G = net.to_networkx()
-            t0 = time.perf_counter()
-            ref = nx.edge_betweenness_centrality(G, normalized=False)
-            t_nx = time.perf_counter() - t0
-            r = np.array([ref[(a, c)] if (a, c) in ref else ref[(c, a)] for a, c in zip(net.i.tolist(), net.j.tolist())])
-            diffs.append(np.max(np.abs(r - b) / np.abs(r).max()))
+            t_nx, err = _networkx_ebc(net, b)
+            diffs.append(err)
         (w2, c2), (w1, c1) = timed
         print(f"| {net.n_particles} | {net.n_bonds} | {w2:.2f} s ({c2:.2f} s) | {w1:.2f} s ({c1:.2f} s) | {t_ig:.1f} s "
               f"| {t_nx:.1f} s | {' / '.join(f'{d:.1e}' for d in diffs)} | {os.getloadavg()[0]:.1f} |", flush=True)

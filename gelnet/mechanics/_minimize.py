@@ -11,12 +11,13 @@ from .._validation import check_choice, check_float, check_int
 from ..errors import InvalidInputError, NotConvergedError
 from ..frame import as_frame, require_particles
 from ._newton import newton_polish
+from ._sparse import factorize
 from ._potentials import PairPotential, SumPotential, check_potential
 
 __all__ = ["minimize", "MinimizeResult", "lowest_eigenvalues"]
 
 _FIRE = dict(n_delay=5, f_inc=1.1, f_dec=0.5, alpha0=0.25, f_alpha=0.99)
-_NEWTON_MAX_ITER = 50
+_NEWTON_MAX_ITER = 300
 _EIG_MAXITER = 100  # ARPACK restarts in lowest_eigenvalues
 # empty layout: fire_chunk runs the serial force kernel
 _SERIAL = (np.empty(0, np.int64), np.empty(0, np.int64), np.empty(0, np.int64), np.empty((0, 3)), np.empty(0))
@@ -51,6 +52,8 @@ class MinimizeResult:
     seconds : float
     n_newton : int
         Newton polishing steps (0 with ``polish=None``).
+    n_corrected : int
+        Newton steps that needed the chord corrector (curved valleys of floppy mechanisms).
     fire_seconds, newton_seconds, eig_seconds : float
         Wall time of the FIRE stage(s) (pair-list rebuilds included), of the Newton polish and of the
         eigenvalue report (``seconds`` is the whole call).
@@ -66,6 +69,7 @@ class MinimizeResult:
     n_negative: int
     seconds: float
     n_newton: int = 0
+    n_corrected: int = 0
     fire_seconds: float = 0.0
     newton_seconds: float = 0.0
     eig_seconds: float = 0.0
@@ -87,6 +91,7 @@ class MinimizeResult:
                     "n_steps": self.n_steps,
                     "n_rebuilds": self.n_rebuilds,
                     "n_newton": self.n_newton,
+                    "n_corrected": self.n_corrected,
                     "n_negative": self.n_negative,
                     "lowest_eigenvalue": float(self.eigenvalues[0]) if len(self.eigenvalues) else np.nan,
                     "seconds": self.seconds,
@@ -179,12 +184,14 @@ def minimize(
         Force loop implementation; "numpy" is the reference.
     polish : {"newton", None}, default "newton"
         ``"newton"``: FIRE only to a coarse force level ``polish_fmax``, then Newton steps on the
-        sparse Hessian of the total energy (SuperLU of H + mu I, mu from 1e-10 mean|diag H|,
-        raised when a step is rejected or longer than the trust radius, which starts at
-        ``max_move`` and adapts; backtracking on the energy; pair list rebuilt as in FIRE). If
-        Newton fails to converge from there (50 steps, no descent, or the force above 10x its
-        start for 20 steps), FIRE resumes from Newton's last point to a 10x tighter coarse level
-        and Newton is tried again, down to FIRE alone at ``fmax``. ``None``: FIRE all the way.
+        sparse Hessian of the total energy (symmetric-mode SuperLU of H + mu I, mu from 1e-10
+        mean|diag H|, raised when a step finds no lower energy; a trust radius on the largest
+        particle displacement, from ``max_move``; a straight step that is not accepted is bent
+        back into the valley by up to three chord corrector steps, which is what lets Newton
+        follow the floppy mechanisms of a gel; pair list rebuilt as in FIRE). If Newton fails to
+        converge from there (300 steps, or no descent), FIRE resumes from Newton's last point to
+        a 10x tighter coarse level and Newton is tried again, down to FIRE alone at ``fmax``.
+        ``None``: FIRE all the way.
     polish_fmax : float, optional
         Force level at which FIRE hands over to Newton. Default ``1e-5 f_scale`` with
         ``f_scale = k_max range / 6`` (``kappa U0_max`` for Morse: 1.44e-3 for ``Morse()`` with
@@ -212,14 +219,17 @@ def minimize(
     -----
     Newton converges quadratically where FIRE converges linearly at a rate set by the softest
     mode: on gelgen gels FIRE alone needs ~1e5 steps to max|F| = 1e-8 at 2k particles, FIRE to
-    1.4e-3 plus ~6 Newton steps reaches the same energy (to 1e-15 relative) 6x faster. Frames far
-    from a mechanical equilibrium (gelgen's 16k gel) restructure during the quench and need many
-    more FIRE steps whatever the hand-over (see docs/mechanics.md for 2k, 4k and 16k timings).
+    1.4e-3 plus ~6 Newton steps reaches the same energy (to 1e-15 relative) 6x faster. On a
+    simulated 16k gel (floppy: mean coordination 4.9) FIRE alone slides along mechanisms for
+    ~10 min before its force drops below 1e-4; FIRE to 1.44e-3 plus ~270 curvilinear Newton
+    steps reaches max|F| < 1e-9 in ~4.5 min (docs/mechanics.md). Frames far from a mechanical
+    equilibrium (gelgen's 16k gel) restructure during the quench and need many more steps.
 
     FIRE 2.0 (Guenole et al., Comput. Mater. Sci. 175, 109584 (2020)): semi-implicit
     Euler, velocity mixing ``v <- (1 - alpha) v + alpha |v| F/|F|``, dt grows by 1.1 after 5
     downhill steps up to ``dt``, halves (and v = 0, x backs off half a step) uphill.
-    Cost per FIRE step O(n_pairs); per Newton step one sparse LU of the 3N x 3N Hessian.
+    Cost per FIRE step O(n_pairs); per Newton step one or two sparse factorisations of the 3N x 3N
+    Hessian (0.3 s each at 16k).
 
     Examples
     --------
@@ -319,7 +329,7 @@ def minimize(
         [dt_max, dt_max * 1e-3, _FIRE["n_delay"], _FIRE["f_inc"], _FIRE["f_dec"], _FIRE["alpha0"], _FIRE["f_alpha"],
          max_move]
     )
-    counts = {"rebuilds": 0, "fire_s": 0.0, "newton_s": 0.0}
+    counts = {"rebuilds": 0, "fire_s": 0.0, "newton_s": 0.0, "corrected": 0}
 
     def fire(target):
         """FIRE from the current x to max|F| <= target; returns (status, energy, fnow) with status 1 converged."""
@@ -380,6 +390,7 @@ def minimize(
                 )
                 counts["newton_s"] += time.perf_counter() - t_newton
                 n_newton += out["n_iter"]
+                counts["corrected"] += out["n_corrected"]
                 counts["rebuilds"] += out["n_rebuilds"]
                 energy, fnow = out["energy"], out["max_force"]
                 if out["converged"]:
@@ -441,6 +452,7 @@ def minimize(
         n_negative=n_neg,
         seconds=time.perf_counter() - t0,
         n_newton=n_newton,
+        n_corrected=counts["corrected"],
         fire_seconds=counts["fire_s"],
         newton_seconds=counts["newton_s"],
         eig_seconds=time.perf_counter() - t_eig,
@@ -458,22 +470,17 @@ def count_below(H, threshold):
     threshold by 1e-3 of itself and retries.
     """
     import scipy.sparse as sp
-    import scipy.sparse.linalg as spla
 
     m = H.shape[0]
     eye = sp.eye_array(m, format="csc")
     for _ in range(5):
         try:
-            lu = spla.splu(
-                (H - threshold * eye).tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                options=dict(SymmetricMode=True),
-            )
+            fac = factorize(H - threshold * eye, general=False)
         except RuntimeError:  # exactly singular at this threshold
             threshold *= 1.001
             continue
-        d = lu.U.diagonal()
-        if np.all(d != 0.0) and np.all(np.isfinite(d)):
-            return int((d < 0).sum())
+        if fac.n_negative is not None:  # a symmetric factorisation with non-zero, finite pivots
+            return fac.n_negative
         threshold *= 1.001
     # repeated breakdown: the dense count
     return int((np.linalg.eigvalsh(H.toarray()) < threshold).sum())
@@ -503,7 +510,9 @@ def lowest_eigenvalues(frame, *, potential, network, k=6, return_hessian=False):
         return (lam, scale, H) if return_hessian else (lam, scale)
     sigma = -1e-6 * scale
     K = (H - sigma * sp.eye_array(m, format="csr")).tocsc()
-    lu = spla.splu(K, permc_spec="COLAMD")
+    lu = factorize(K)
+    if lu.n_negative:  # eigenvalues below the shift: diagonal pivots are not safe for an indefinite K
+        lu.use_general()
     op = spla.LinearOperator((m, m), matvec=lu.solve, dtype=np.float64)
     try:
         # capped restarts: with many (near-)degenerate floppy modes next to the shift, ARPACK's default

@@ -1,4 +1,4 @@
-"""Newton polishing of a nearly relaxed configuration: sparse Hessian, SuperLU, damped line search.
+"""Newton polishing of a nearly relaxed configuration: symmetric SuperLU, trust radius, chord corrector.
 
 Used by :func:`gelnet.mechanics.minimize` (``polish="newton"``) after a coarse FIRE stage.
 The pair list is fixed between rebuilds (pairs within range + skin; those beyond the range
@@ -7,16 +7,28 @@ contribute nothing), the Hessian of the *total* energy is the sparse central-for
 
     (H + mu I) dx = F,        F = -grad E,
 
-with SuperLU (COLAMD ordering). ``mu`` starts at ``1e-10 mean|diag H|`` (a shift that makes the
-exactly singular H of translations, isolated and dangling particles factorisable: F has no
-component along exact zero modes, so the shift does not change the step there) and is raised
-Levenberg-Marquardt style when a step is rejected. A step whose largest particle displacement
-exceeds the trust radius (``max_move`` to start, doubled after a full first-try step at the
-radius up to 8 ``max_move``, halved after backtracking) raises ``mu`` by 10 (up to 4 times)
-before it is shortened, so soft modes are damped rather than the whole step. Steps are
-accepted by a backtracking (Armijo) test on the energy; when the energy change is
-below its round-off (the last steps to max|F| ~ 1e-8 change E by ~1e-16 relative) a step is
-accepted if it lowers the force norm instead.
+with SuperLU in symmetric mode (:mod:`._sparse`: 14x faster than the general COLAMD LU at 16k
+particles, and its pivots count the negative eigenvalues of H + mu I). ``mu`` starts at
+``1e-10 mean|diag H|`` (a shift that makes the exactly singular H of translations, isolated and
+dangling particles factorisable: F has no component along exact zero modes, so the shift does not
+change the step there); a step that is not a descent direction or finds no lower energy raises it
+by 100 (Levenberg-Marquardt), a full step lowers it by 10. (Negative pivots at such tiny shifts
+are mostly round-off on the zero modes: at 16k, 278 at 1e-10 and 6 at 1e-8 where the inertia count
+of H itself finds 6, so they do not gate the step; the energy test does.)
+
+**Curvilinear steps.** A gel below the rigidity threshold (mean coordination < 6, as the
+simulated gels are) has floppy mechanisms: motions that cost no energy to first order but bend
+a curved valley, along which the remaining forces slide whole branches. A straight Newton step
+along a mechanism stretches the stiff bonds to second order (a 1e-2 step on a bond of length 2
+and stiffness 1e4 gives forces ~ 0.3), so straight steps must stay tiny and Newton creeps (this
+stalled the 16k quench). Each step is therefore a *predictor* (the shifted Newton step, scaled
+to the trust radius) followed, when the predictor alone is not accepted, by up to three *chord
+corrector* steps ``(H + 1e-4 mean|diag H| I) dc = F(y)`` on the factorisation of the same H:
+the corrector relaxes the stiff bonds the predictor stretched while barely moving along the soft
+directions (their shift is large), so the compound step follows the valley. A step is accepted
+when the energy falls (an Armijo test for the predictor alone; below the energy's round-off, a
+lower force norm); the trust radius (largest particle displacement, from ``max_move``) doubles
+after an accepted step that used it, up to 8 ``max_move``, and halves after a rejection.
 """
 
 from __future__ import annotations
@@ -24,15 +36,19 @@ from __future__ import annotations
 import numpy as np
 
 from ._elastic import assemble_hessian
+from ._sparse import factorize
 
 __all__ = ["newton_polish"]
 
-#: Raises of mu (x10) per step before a step longer than the trust radius is shortened instead.
-_TRUST_TRIES = 4
-#: Consecutive steps with max|F| > 10 x its start after which Newton hands its configuration back to FIRE.
-_HIGH_STEPS = 20
+
+#: Shift of the chord corrector (relative): stiff modes get Newton steps, soft ones (eigenvalues below it) barely move.
+_MU_CORRECTOR = 1e-4
+#: Chord corrector steps per trial.
+_CORRECTOR_STEPS = 3
 #: The trust radius grows from max_move up to this multiple of it (pair lists are rebuilt as needed).
 _RADIUS_GROWTH = 8.0
+#: Trust-radius halvings per step before the shift is raised instead.
+_HALVINGS = 12
 
 
 def _pair_hessian(x, pi, pj, radii, box, potential):
@@ -52,7 +68,24 @@ def _pair_hessian(x, pi, pj, radii, box, potential):
     return assemble_hessian(pi[keep], pj[keep], blocks, len(x))
 
 
-def newton_polish(x, *, radii, box, potential, force_energy, build_pairs, skin, fmax, max_iter=60, max_move=None):
+def _max_norm(d):
+    return float(np.sqrt((d * d).sum(axis=1).max()))
+
+
+def _checked_solve(fac, b):
+    """fac.solve(b) with one refinement step and the general LU when the symmetric solve is inaccurate."""
+    dx = fac.solve(b)
+    if fac.method == "symmetric" and not fac.residual(dx, b) <= 1e-6:
+        dx = dx + fac.solve(b - fac.matvec(dx))
+        if not fac.residual(dx, b) <= 1e-6:  # diagonal pivots failed (an indefinite K)
+            fac.use_general()
+            dx = fac.solve(b)
+    return dx
+
+
+def newton_polish(
+    x, *, radii, box, potential, force_energy, build_pairs, skin, fmax, max_iter=300, max_move=None, log=None
+):
     """Newton iterations from ``x`` (modified in place) until max_i |F_i| <= fmax.
 
     Parameters
@@ -69,16 +102,18 @@ def newton_polish(x, *, radii, box, potential, force_energy, build_pairs, skin, 
         Rebuild the pair list when a particle has moved more than skin / 2 since the last build.
     fmax : float
     max_iter : int
-        Newton steps (each one factorisation, plus one per rejected step).
+        Newton steps (each one Hessian, one or two factorisations, more after rejections).
     max_move : float, optional
-        Largest displacement of a particle in one step (default skin / 4).
+        Initial trust radius: largest displacement of a particle in one step (default skin / 4).
+    log : callable, optional
+        Called after each accepted step with a dict (iteration, energy, max_force, mu, radius,
+        corrected, factorisations).
 
     Returns
     -------
-    dict with keys converged, energy, max_force, n_iter, n_factor, n_rebuilds, reason
+    dict with keys converged, energy, max_force, n_iter, n_factor, n_rebuilds, n_corrected, reason
     """
     import scipy.sparse as sp
-    import scipy.sparse.linalg as spla
 
     fixed = not callable(build_pairs)
     if max_move is None:
@@ -92,14 +127,28 @@ def newton_polish(x, *, radii, box, potential, force_energy, build_pairs, skin, 
         n_rebuilds += 1
     x_ref = x.copy()
     F, E = force_energy(x, pi, pj)
-    fnow = f_start = float(np.sqrt((F * F).sum(axis=1).max()))
-    n_iter = n_factor = 0
+    fnow = _max_norm(F)
+    n_iter = n_factor = n_corrected = 0
     m = 3 * len(x)
     eye = sp.eye_array(m, format="csc")
     mu_rel = 1e-10
-    n_high = 0
     radius = max_move
     reason = "converged"
+
+    def evaluate(y):
+        """Forces and energy at y with the pair list it needs (rebuilt past skin/2); None where pairs overlap exactly."""
+        if not fixed and ((y - x_ref) ** 2).sum(axis=1).max() > half_skin2:
+            p = build_pairs(y)
+        else:
+            p = (pi, pj)
+        try:
+            Fy, Ey = force_energy(y, *p)
+        except ZeroDivisionError:  # two centres coincide: a far too long step
+            return None
+        if not np.isfinite(Ey):
+            return None
+        return Fy, Ey, p
+
     while fnow > fmax:
         if n_iter >= max_iter:
             reason = "max_iter"
@@ -108,75 +157,77 @@ def newton_polish(x, *, radii, box, potential, force_energy, build_pairs, skin, 
         H = _pair_hessian(x, pi, pj, radii, box, potential).tocsc()
         scale = float(np.abs(H.diagonal()).mean()) or 1.0
         fnorm = float(np.sqrt((F * F).sum()))
-        # round-off level of the energy: sum of |U| times a few ulp
-        e_tol = 1e3 * np.finfo(float).eps * max(abs(E), 1.0)
+        e_tol = 1e3 * np.finfo(float).eps * max(abs(E), 1.0)  # round-off level of the energy
+        corrector = None
         accepted = False
-        n_trust = 0
         while not accepted:
             if mu_rel > 1e2:
                 reason = "no descent"
                 break
             try:
-                lu = spla.splu(H + (mu_rel * scale) * eye, permc_spec="COLAMD")
+                fac = factorize(H + (mu_rel * scale) * eye)
             except RuntimeError:  # exactly singular: raise the shift
                 mu_rel *= 100.0
                 continue
             n_factor += 1
-            dx = lu.solve(F.ravel()).reshape(-1, 3)
-            if not np.all(np.isfinite(dx)):
-                mu_rel *= 100.0
-                continue
+            dx = _checked_solve(fac, F.ravel()).reshape(-1, 3)
             slope = -float((F * dx).sum())  # directional derivative of E along dx
-            if slope >= 0.0:  # not a descent direction (H + mu I indefinite)
+            if not np.all(np.isfinite(dx)) or slope >= 0.0:  # not a descent direction
                 mu_rel *= 100.0
                 continue
-            step = float(np.sqrt((dx * dx).sum(axis=1).max()))
-            if step > radius and n_trust < _TRUST_TRIES:
-                # trust region: a step longer than the radius comes from soft modes; damp them (raise mu)
-                # instead of shortening the whole step, which would also shorten its stiff part
-                n_trust += 1
-                mu_rel = max(mu_rel * 10.0, 1e-8)
-                continue
-            t = min(1.0, radius / step) if step > 0 else 1.0
-            at_radius = t < 1.0 or step > 0.9 * radius
-            for trial in range(12):
+            step = _max_norm(dx)
+            for _ in range(_HALVINGS):
+                t = min(1.0, radius / step) if step > 0 else 1.0
                 y = x + t * dx
-                if fixed is False and ((y - x_ref) ** 2).sum(axis=1).max() > half_skin2:
-                    pi2, pj2 = build_pairs(y)
-                else:
-                    pi2, pj2 = pi, pj
-                F2, E2 = force_energy(y, pi2, pj2)
-                if E2 <= E + 1e-4 * t * slope or (
-                    abs(E2 - E) <= e_tol and float(np.sqrt((F2 * F2).sum())) < fnorm
-                ):
-                    accepted = True
-                    break
-                t *= 0.5
+                trial = evaluate(y)
+                if trial is not None:
+                    F2, E2, p2 = trial
+                    if E2 <= E + 1e-4 * t * slope or (abs(E2 - E) <= e_tol and float(np.sqrt((F2 * F2).sum())) < fnorm):
+                        accepted = True
+                        break
+                    # the straight step is not accepted: follow the curved valley with chord corrector steps
+                    if corrector is None:
+                        try:
+                            corrector = factorize(H + (_MU_CORRECTOR * scale) * eye)
+                            n_factor += 1
+                        except RuntimeError:
+                            corrector = False
+                    if corrector:
+                        for _c in range(_CORRECTOR_STEPS):
+                            dc = _checked_solve(corrector, F2.ravel()).reshape(-1, 3)
+                            cm = _max_norm(dc)
+                            y = y + (min(1.0, radius / cm) if cm > 0 else 1.0) * dc
+                            trial = evaluate(y)
+                            if trial is None:
+                                break
+                            F2, E2, p2 = trial
+                        if trial is not None and (
+                            E2 < E or (abs(E2 - E) <= e_tol and float(np.sqrt((F2 * F2).sum())) < fnorm)
+                        ):
+                            accepted = True
+                            n_corrected += 1
+                            break
+                radius = 0.5 * radius
             if not accepted:
+                radius = max_move
                 mu_rel *= 100.0
         if not accepted:
             break
-        # trust radius: grows after a first-try step that reached it, shrinks after backtracking
-        if trial == 0 and at_radius:
+        if t < 1.0 or step > 0.9 * radius:  # the step used the trust radius: let it grow
             radius = min(2.0 * radius, _RADIUS_GROWTH * max_move)
-        elif trial > 0:
-            radius = max(0.5 * radius, max_move)
         x[:] = y
-        if pi2 is not pi:
-            pi, pj = pi2, pj2
+        if p2[0] is not pi:
+            pi, pj = p2
             x_ref = x.copy()
             n_rebuilds += 1
         F, E = F2, E2
-        fnow = float(np.sqrt((F * F).sum(axis=1).max()))
-        n_high = n_high + 1 if fnow > 10.0 * f_start else 0
-        if n_high >= _HIGH_STEPS:
-            # the energy fell but the forces stayed high: the network is restructuring (negative curvature
-            # along the path), outside Newton's basin. FIRE goes on from here (every accepted step lowered
-            # the energy, so nothing is lost).
-            reason = "restructuring"
-            break
+        fnow = _max_norm(F)
+        if log is not None:
+            log(dict(iteration=n_iter, energy=float(E), max_force=fnow, mu=mu_rel, radius=radius,
+                     corrected=n_corrected, factorisations=n_factor))
         # full steps: go back towards pure Newton; damped ones keep the shift
-        mu_rel = max(1e-10, mu_rel * 0.1) if t == 1.0 else mu_rel
+        if t == 1.0:
+            mu_rel = max(1e-10, mu_rel * 0.1)
     return dict(
         converged=fnow <= fmax,
         energy=float(E),
@@ -184,6 +235,7 @@ def newton_polish(x, *, radii, box, potential, force_energy, build_pairs, skin, 
         n_iter=n_iter,
         n_factor=n_factor,
         n_rebuilds=n_rebuilds,
+        n_corrected=n_corrected,
         reason=reason if fnow > fmax else "converged",
         pairs=(pi, pj),
     )

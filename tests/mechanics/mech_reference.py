@@ -11,7 +11,13 @@ import gelnet
 
 
 def morse_u(h, u0, kappa):
-    return u0 * (np.exp(-2 * kappa * h) - 2 * np.exp(-kappa * h))
+    with np.errstate(under="ignore"):  # exp(-kappa h) -> 0 far out (trial steps of the reference relaxations) is right
+        return u0 * (np.exp(-2 * kappa * h) - 2 * np.exp(-kappa * h))
+
+
+def morse_du(h, u0, kappa):
+    with np.errstate(under="ignore"):
+        return 2 * kappa * u0 * (np.exp(-kappa * h) - np.exp(-2 * kappa * h))
 
 
 def spring_u(h, k, h0=0.0):
@@ -271,7 +277,7 @@ def morse_model(box, radii, i, j, kappa, D0=1.2):
         i,
         j,
         lambda h, a, b: morse_u(h, u0, kappa),
-        lambda h, a, b: 2 * kappa * u0 * (np.exp(-kappa * h) - np.exp(-2 * kappa * h)),
+        lambda h, a, b: morse_du(h, u0, kappa),
     )
 
 

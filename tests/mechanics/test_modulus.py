@@ -101,8 +101,9 @@ def test_stiff_morse_network_matches_finite_difference_shear(kappa, rng):
     bifurcation of a soft mode, where relaxations at strain 1e-4 land on different branches and the finite
     difference changes with the step (measured: 4653 / 8669 / 10165 at eps = 1e-4 / 2e-4 / 5e-4 while the linear
     response, by (a) and by gelnet, is 10328.0154). Such draws are detected by the step test and replaced by
-    the next draw of the same generator; (a) is checked on every draw."""
-    for _ in range(4):
+    the next draw of the same generator (up to 8: at kappa = 200 three bad draws in a row were seen,
+    GELNET_TEST_SEED=195993210, step dependence 2e-3 / 8e-5 / 7e-3); (a) is checked on every draw."""
+    for _ in range(8):
         frame, net, model, pot = _morse_crystal(rng, kappa)
         res = shear_modulus(frame, potential=pot, network=net)
         assert np.isfinite(res.G) and res.G_NA > 0
@@ -111,12 +112,12 @@ def test_stiff_morse_network_matches_finite_difference_shear(kappa, rng):
         eps = 2e-4 * 60 / kappa
         try:
             fd, fd_half = relaxed_modulus(model, x, eps=eps), relaxed_modulus(model, x, eps=eps / 2)
-        except AssertionError:  # a relaxation stalled: the draw is at a bifurcation
+        except (AssertionError, FloatingPointError):  # a relaxation stalled or blew up: the draw is at a bifurcation
             continue
         if abs(fd - fd_half) <= 1e-5 * abs(fd):
             break
     else:
-        pytest.fail("four draws in a row had no smooth relaxed energy under shear")
+        pytest.fail("eight draws in a row had no smooth relaxed energy under shear")
     assert res.G_full == pytest.approx(fd, rel=1e-4)
 
 

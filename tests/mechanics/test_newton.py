@@ -7,7 +7,7 @@ import pytest
 
 import gelnet
 from gelnet.errors import NotConvergedError
-from gelnet.mechanics import HarmonicRepulsion, Morse, minimize
+from gelnet.mechanics import HarmonicRepulsion, HarmonicSpring, Morse, minimize
 from gelnet.mechanics._minimize import _pairs
 from gelnet.topology import contact_network
 
@@ -120,3 +120,24 @@ def test_pair_list_kernel_matches_contact_network(any_box, rng):
     assert set(zip(i.tolist(), j.tolist())) == set(zip(net.i.tolist(), net.j.tolist()))
     assert np.all(i < j)
 
+
+
+@pytest.mark.parametrize("angle", [100.0, 135.0, 170.0])
+def test_newton_folds_a_hinge_along_its_mechanism(angle, rng):
+    """A three-particle chain with stiff Morse bonds and a weak spring between its ends: bending about the middle
+    particle is a mechanism of the stiff bonds, driven by the spring along a circular valley that straight Newton
+    steps leave (they stretch the bonds to second order). Newton from the raw start (``polish_fmax`` huge) must fold
+    it into the analytic minimum, the equilateral triangle at contact (E = -3 U0), using its chord corrector."""
+    th = np.radians(angle)
+    pos = np.array([[0.0, 0, 0], [2.0, 0, 0], [2.0 - 2.0 * np.cos(th), 2.0 * np.sin(th), 0]])
+    rot = np.linalg.qr(rng.standard_normal((3, 3)))[0]  # any orientation
+    box = gelnet.Box.cube(20.0)
+    frame = gelnet.Frame(box.wrap(pos @ rot.T + rng.uniform(-5, 5, 3)), 1.0, box)
+    pot = Morse(D0=1.2, kappa=60.0) + HarmonicSpring(k=0.05, cutoff=3.0)
+    res = minimize(frame, potential=pot, polish_fmax=1e3, fmax=1e-10, eigenvalues=0)
+    assert res.converged and res.n_steps == 0 and res.n_newton > 0
+    assert res.n_corrected > 0
+    x = res.frame.positions
+    d = [np.linalg.norm(box.minimum_image(x[a] - x[b])) for a, b in ((0, 1), (1, 2), (0, 2))]
+    np.testing.assert_allclose(d, 2.0, rtol=1e-9)
+    assert res.energy == pytest.approx(-3 * 1.2, rel=1e-12)

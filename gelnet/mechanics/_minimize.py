@@ -17,7 +17,7 @@ from ._potentials import PairPotential, SumPotential, check_potential
 __all__ = ["minimize", "MinimizeResult", "lowest_eigenvalues"]
 
 _FIRE = dict(n_delay=5, f_inc=1.1, f_dec=0.5, alpha0=0.25, f_alpha=0.99)
-_NEWTON_MAX_ITER = 300
+_NEWTON_MAX_ITER = 500
 _EIG_MAXITER = 100  # ARPACK restarts in lowest_eigenvalues
 # empty layout: fire_chunk runs the serial force kernel
 _SERIAL = (np.empty(0, np.int64), np.empty(0, np.int64), np.empty(0, np.int64), np.empty((0, 3)), np.empty(0))
@@ -189,7 +189,7 @@ def minimize(
         particle displacement, from ``max_move``; a straight step that is not accepted is bent
         back into the valley by up to three chord corrector steps, which is what lets Newton
         follow the floppy mechanisms of a gel; pair list rebuilt as in FIRE). If Newton fails to
-        converge from there (300 steps, or no descent), FIRE resumes from Newton's last point to
+        converge from there (500 steps, or no descent), FIRE resumes from Newton's last point to
         a 10x tighter coarse level and Newton is tried again, down to FIRE alone at ``fmax``.
         ``None``: FIRE all the way.
     polish_fmax : float, optional

@@ -29,6 +29,12 @@ directions (their shift is large), so the compound step follows the valley. A st
 when the energy falls (an Armijo test for the predictor alone; below the energy's round-off, a
 lower force norm); the trust radius (largest particle displacement, from ``max_move``) doubles
 after an accepted step that used it, up to 8 ``max_move``, and halves after a rejection.
+
+Near a minimum a predictor longer than the radius first raises mu (x10, up to 4 times) so that
+soft modes are damped rather than the whole step (this keeps Newton in the minimum FIRE was
+heading for: without it a 2k gel took 48 steps to a different minimum instead of 6). While a
+mechanism slides — the last step needed the corrector, or three steps in a row needed
+mu >= 1e-6 (damped creeping) — predictors go straight to the radius and the corrector bends them.
 """
 
 from __future__ import annotations
@@ -49,6 +55,11 @@ _CORRECTOR_STEPS = 3
 _RADIUS_GROWTH = 8.0
 #: Trust-radius halvings per step before the shift is raised instead.
 _HALVINGS = 12
+#: Raises of mu (x10) per step before a step longer than the trust radius is scaled to it instead.
+_TRUST_TRIES = 4
+#: Consecutive steps at a shift >= _MU_CREEP (relative) that count as creeping along a mechanism.
+_MU_CREEP = 1e-6
+_CREEP_STEPS = 3
 
 
 def _pair_hessian(x, pi, pj, radii, box, potential):
@@ -134,6 +145,8 @@ def newton_polish(
     mu_rel = 1e-10
     radius = max_move
     reason = "converged"
+    n_damped = 0
+    sliding = False  # the last step needed the corrector: a mechanism is sliding, follow it with full-radius steps
 
     def evaluate(y):
         """Forces and energy at y with the pair list it needs (rebuilt past skin/2); None where pairs overlap exactly."""
@@ -160,6 +173,8 @@ def newton_polish(
         e_tol = 1e3 * np.finfo(float).eps * max(abs(E), 1.0)  # round-off level of the energy
         corrector = None
         accepted = False
+        n_trust = 0
+        corrected_before = n_corrected
         while not accepted:
             if mu_rel > 1e2:
                 reason = "no descent"
@@ -176,6 +191,12 @@ def newton_polish(
                 mu_rel *= 100.0
                 continue
             step = _max_norm(dx)
+            if step > radius and n_trust < (0 if sliding else _TRUST_TRIES):
+                # a step longer than the radius comes from soft modes: damp them (raise mu) before shortening the
+                # whole step, which would also shorten its stiff part
+                n_trust += 1
+                mu_rel = max(mu_rel * 10.0, 1e-8)
+                continue
             for _ in range(_HALVINGS):
                 t = min(1.0, radius / step) if step > 0 else 1.0
                 y = x + t * dx
@@ -213,6 +234,10 @@ def newton_polish(
                 mu_rel *= 100.0
         if not accepted:
             break
+        # a mechanism is sliding when the last step needed the corrector, or when damping alone has been creeping
+        # (3 steps in a row at mu >= 1e-6): then steps go to the full radius and the corrector bends them
+        n_damped = n_damped + 1 if mu_rel >= _MU_CREEP else 0
+        sliding = n_corrected > corrected_before or n_damped >= _CREEP_STEPS
         if t < 1.0 or step > 0.9 * radius:  # the step used the trust radius: let it grow
             radius = min(2.0 * radius, _RADIUS_GROWTH * max_move)
         x[:] = y

@@ -259,7 +259,9 @@ class GSDReader:
 
     def read_log(self, indices, *, scalar_only: bool = True) -> dict:
         f = self._traj.file
-        names = [k for k in f.find_matching_chunk_names("log/")]
+        per_particle = ("log/particles/", "log/bonds/")
+        # per-particle and per-bond logs are never scalar: with scalar_only they are not even read
+        names = [k for k in f.find_matching_chunk_names("log/") if not (scalar_only and k.startswith(per_particle))]
         data: dict[str, list] = {"frame": [], "step": []}
         for k in indices:
             k = int(k)
@@ -273,7 +275,7 @@ class GSDReader:
                     value = np.nan
                 else:
                     arr = np.asarray(f.read_chunk(frame=src, name=name))
-                    if arr.size == 1 and not name.startswith(("log/particles/", "log/bonds/")):
+                    if arr.size == 1 and not name.startswith(per_particle):
                         value = arr.ravel()[0].item() if arr.dtype.kind != "U" else str(arr.ravel()[0])
                     elif scalar_only:
                         continue

@@ -209,3 +209,21 @@ def test_open_gsd_trajectory_object(rng, tmp_path, make_frame, same_frame):
         same_frame(traj[0], want)
         traj.close()  # does not close a handle it does not own
         assert len(handle) == 1
+
+
+def test_read_log_scalar_only_skips_per_particle_logs(rng, tmp_path):
+    # a per-particle log (HOOMD's particles/... loggables) of a 1-particle system is size 1 but never a scalar column
+    frames = []
+    for k, n in enumerate((1, 1, 1)):
+        g = _gsd_frame(n, ["A"], np.zeros(n, dtype=int), rng.uniform(-4, 4, (n, 3)), [10, 10, 10, 0, 0, 0], step=k)
+        g.log["md/compute/ThermodynamicQuantities/kinetic_temperature"] = [0.1 * k]
+        g.log["particles/md/pair/Morse/energies"] = rng.normal(size=n)
+        frames.append(g)
+    _write_native(tmp_path / "log.gsd", frames)
+    with gelnet.io.open(tmp_path / "log.gsd") as traj:
+        log = traj.read_log()
+        assert "particles/md/pair/Morse/energies" not in log
+        np.testing.assert_allclose(log["md/compute/ThermodynamicQuantities/kinetic_temperature"], [0.0, 0.1, 0.2])
+        full = traj.read_log(scalar_only=False)
+        assert len(full["particles/md/pair/Morse/energies"]) == 3
+        np.testing.assert_array_equal(full["particles/md/pair/Morse/energies"][2], frames[2].log["particles/md/pair/Morse/energies"])

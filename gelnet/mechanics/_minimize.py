@@ -146,6 +146,7 @@ def minimize(
     eig_tol: float = 1e-8,
     check: bool = True,
     threads: int = 1,
+    progress: bool = False,
 ) -> MinimizeResult:
     r"""Minimise E = sum over pairs of U(h) (+ a contact repulsion), bonds free to change: FIRE + Newton.
 
@@ -210,6 +211,9 @@ def minimize(
         kernel to round-off). On a machine whose cores are busy with other jobs the parallel
         kernel is many times *slower* (threads wait at each step's barrier), hence the default; on
         a quiet 2-core machine ``threads=2`` makes a 16k force call 1.5x faster.
+    progress : bool, default False
+        A tqdm bar over the FIRE and Newton steps, with the stage, the largest force and the
+        energy (updated at every pair-list rebuild and every Newton step). A 16k gel takes minutes.
 
     Returns
     -------
@@ -329,7 +333,20 @@ def minimize(
         [dt_max, dt_max * 1e-3, _FIRE["n_delay"], _FIRE["f_inc"], _FIRE["f_dec"], _FIRE["alpha0"], _FIRE["f_alpha"],
          max_move]
     )
-    counts = {"rebuilds": 0, "fire_s": 0.0, "newton_s": 0.0, "corrected": 0}
+    counts = {"rebuilds": 0, "fire_s": 0.0, "newton_s": 0.0, "corrected": 0, "newton": 0}
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(desc="minimize", unit="step")
+
+    def report(stage, fnow, energy, newton_steps=0):
+        if bar is not None:
+            bar.update(int(state[3]) + counts["newton"] + newton_steps - bar.n)
+            bar.set_postfix_str(f"{stage}: max|F| {fnow:.2e} (target {fmax:.0e}), E {energy:.10g}", refresh=False)
+
+    def newton_log(d):
+        report("Newton", d["max_force"], d["energy"], d["iteration"])
 
     def fire(target):
         """FIRE from the current x to max|F| <= target; returns (status, energy, fnow) with status 1 converged."""
@@ -362,6 +379,7 @@ def minimize(
                 status, energy, fnow = _fire_chunk_numpy(
                     x, v, f, state, pi, pj, radii, box, total, x_ref, half_skin2, target, budget, params
                 )
+            report("FIRE", float(fnow), float(energy))
             if status != 2:
                 return int(status), float(energy), float(fnow)
 
@@ -386,10 +404,11 @@ def minimize(
                     x, radii=radii, box=box, potential=total, force_energy=force_energy,
                     build_pairs=fixed_pairs if fixed_pairs is not None else build_pairs,
                     skin=skin if fixed_pairs is None else np.inf, fmax=fmax, max_iter=_NEWTON_MAX_ITER,
-                    max_move=max_move,
+                    max_move=max_move, log=newton_log if bar is not None else None,
                 )
                 counts["newton_s"] += time.perf_counter() - t_newton
                 n_newton += out["n_iter"]
+                counts["newton"] = n_newton
                 counts["corrected"] += out["n_corrected"]
                 counts["rebuilds"] += out["n_rebuilds"]
                 energy, fnow = out["energy"], out["max_force"]
@@ -414,6 +433,8 @@ def minimize(
     finally:
         if threads_before is not None:
             numba.set_num_threads(threads_before)
+        if bar is not None:
+            bar.close()
     n_steps = int(state[3])
     n_rebuilds = counts["rebuilds"]
     if not converged and check:

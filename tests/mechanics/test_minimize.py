@@ -182,3 +182,13 @@ def test_fixed_network_stiff_overlapping_start_converges(kappa, seed):
         g = model.gradient(res.frame.positions.ravel()).reshape(-1, 3)
         assert res.converged and np.sqrt((g**2).sum(axis=1)).max() < 1e-6
         assert res.is_minimum
+
+
+def test_progress_bar_reports_and_changes_nothing(capsys):
+    frame = sticky_gel(120, phi=0.15, seed=3, gap=0.02)
+    a = minimize(frame, potential=Morse(), eigenvalues=0)
+    b = minimize(frame, potential=Morse(), eigenvalues=0, progress=True)
+    err = capsys.readouterr().err
+    assert "minimize" in err and "max|F|" in err and f"{b.n_steps + b.n_newton}step" in err  # tqdm shows the last state
+    assert (a.n_steps, a.n_newton, a.energy, a.max_force) == (b.n_steps, b.n_newton, b.energy, b.max_force)
+    np.testing.assert_array_equal(a.frame.positions, b.frame.positions)

@@ -57,9 +57,16 @@ def test_hessian_and_xi_match_finite_differences(n, kappa, rng):
     e_aff = lambda g: model.energy(sheared(box, x, g)[1], sheared(box, x, g)[0])  # noqa: E731
     d2 = fd_second_derivative(e_aff, 3e-5 * 60 / kappa) / box.volume
     ga_full = born_modulus(frame, potential=pot, network=net, full=True)
-    # a second difference of the energy loses ~eps*|E|/h^2 to round-off (seen: 4e-5 relative for one seed);
-    # a sign error in the U'/r term would be off by far more
-    assert ga_full == pytest.approx(d2, rel=2e-4)
+    # a second difference of the energy loses ~eps*|E|/h^2 to round-off (seen: 4e-5 relative for one seed), and
+    # its truncation error is relative to the bonds' natural stiffness scale, not to G_A_full, which can cancel to
+    # almost nothing for an unlucky orientation (GELNET_TEST_SEED=740506232: 3.45e-5 against a scale of ~30, FD off
+    # by 6e-8); a sign error in the U'/r term would be off by far more
+    x3 = frame.positions
+    vec = box.minimum_image(x3[net.j] - x3[net.i])
+    r = np.linalg.norm(vec, axis=1)
+    _, dU, d2U = pot.derivatives(r - radii[net.i] - radii[net.j], radii[net.i], radii[net.j])
+    natural = float(np.sum((np.abs(d2U) + np.abs(dU) / r) * r**2)) / box.volume
+    assert ga_full == pytest.approx(d2, rel=2e-4, abs=1e-8 * natural)
     ga = born_modulus(frame, potential=pot, network=net)
     res = shear_modulus(frame.replace(positions=frame.positions), potential=pot, network=net, solver="dense")
     assert res.G_A == pytest.approx(ga, rel=1e-12)

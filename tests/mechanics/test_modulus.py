@@ -61,17 +61,25 @@ def _morse_crystal(rng, kappa, cells=2):
 def test_spring_network_matches_finite_difference_shear(rng):
     """(1/V) d^2E/dgamma^2 of the relaxed network (bonds fixed) = G_A_full - G_NA = G_full, to 1e-4.
 
-    The network is prestressed, so the paper's G = G_A - G_NA differs from it by sigma_yy."""
-    for _ in range(4):
+    The network is prestressed, so the paper's G = G_A - G_NA differs from it by sigma_yy. As in the stiff-Morse test
+    below, G_full is checked on every draw against the linear response computed numerically from the independent
+    model, and against the relaxed finite difference on a draw where that is step-independent: a draw near a
+    soft-mode bifurcation (GELNET_TEST_SEED=1220961395: gelnet 0.0817596, numerical linear response 0.0817600, finite
+    differences 0.08215 / 0.08178 at eps = 1e-4 / 5e-5) is replaced by the next one."""
+    for _ in range(8):
         frame, net, model = _spring_network(rng)
         res = shear_modulus(frame, potential=HarmonicSpring(k=1.0), network=net)
+        x = frame.positions.ravel()
+        assert res.G_full == pytest.approx(_linear_response_modulus(model, x), rel=1e-5)
         # the check means something when the non-affine and the stress terms both matter at the 1e-4 tolerance;
         # a draw where they do not (e.g. |sigma_yy| = 8e-4 G_A at GELNET_TEST_SEED=60444754) is replaced
-        if res.G_NA > 0.1 * res.G_A and abs(res.sigma_yy) > 1e-3 * res.G_A:
+        if not (res.G_NA > 0.1 * res.G_A and abs(res.sigma_yy) > 1e-3 * res.G_A):
+            continue
+        fd, fd_half = relaxed_modulus(model, x, eps=1e-4), relaxed_modulus(model, x, eps=5e-5)
+        if abs(fd - fd_half) <= 1e-5 * abs(fd):
             break
     else:
-        pytest.fail("four draws in a row without a significant non-affine and stress term")
-    fd = relaxed_modulus(model, frame.positions.ravel(), eps=1e-4)
+        pytest.fail("eight draws in a row without a significant non-affine and stress term and a smooth relaxed energy")
     assert res.G_full == pytest.approx(fd, rel=1e-4)
     assert res.G_full == pytest.approx(res.G + res.sigma_yy, rel=1e-12)
     assert res.diagnostics.residual < 1e-8
@@ -108,7 +116,9 @@ def test_stiff_morse_network_matches_finite_difference_shear(kappa, rng):
         res = shear_modulus(frame, potential=pot, network=net)
         assert np.isfinite(res.G) and res.G_NA > 0
         x = frame.positions.ravel()
-        assert res.G_full == pytest.approx(_linear_response_modulus(model, x), rel=1e-6)
+        # the numerical linear response (finite-difference Hessian and Xi) is good to ~1e-6 at kappa = 200
+        # (GELNET_TEST_SEED=1361994094: 1.03e-6 apart)
+        assert res.G_full == pytest.approx(_linear_response_modulus(model, x), rel=5e-6)
         eps = 2e-4 * 60 / kappa
         try:
             fd, fd_half = relaxed_modulus(model, x, eps=eps), relaxed_modulus(model, x, eps=eps / 2)

@@ -37,7 +37,9 @@ def _spring_network(rng, n=90, ratio=3.0):
         frame = frame.select(keep)
         radii = frame.radii
     model = spring_model(box, radii, net.i, net.j)
-    x = minimize(frame, potential=HarmonicSpring(k=1.0), network=net, fmax=1e-5, eigenvalues=0).frame.positions
+    # to 1e-10 with gelnet, so that the reference Newton below only polishes (from 1e-5 it stalled once at |g| 6e-6,
+    # GELNET_TEST_SEED=1497649873)
+    x = minimize(frame, potential=HarmonicSpring(k=1.0), network=net, fmax=1e-10, eigenvalues=0).frame.positions
     x = newton_relax(model, x.ravel())
     return frame.replace(positions=x.reshape(-1, 3)), net, model
 

@@ -18,7 +18,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from ..topology._contact_kernels import neighbour_cells, sort_into_cells
+from ..topology._contact_kernels import neighbour_cells, pair_csr, sort_into_cells
 
 
 
@@ -111,31 +111,6 @@ def forces(x, i, j, radii, matrix, inverse, periodic, terms, out):
 #: Finders per block of the parallel force kernel. Blocks are fixed (independent of the number of
 #: threads), so the parallel kernel gives the same bits for any thread count.
 PARTICLE_BLOCK = 256
-
-
-@nb.njit(cache=True, nogil=True)
-def pair_csr(pi, pj, n):
-    """Finder rows and partner incidence of a half pair list grouped by finder (``pi`` non-decreasing).
-
-    The pairs found by p are ``fstart[p]:fstart[p+1]``; ``inc[pstart[p]:pstart[p+1]]`` lists the pairs
-    q with ``pj[q] == p`` in increasing q. O(N + M), serial (once per pair-list build).
-    """
-    m = pi.shape[0]
-    fstart = np.zeros(n + 1, dtype=np.int64)
-    pstart = np.zeros(n + 1, dtype=np.int64)
-    for q in range(m):
-        fstart[pi[q] + 1] += 1
-        pstart[pj[q] + 1] += 1
-    for p in range(n):
-        fstart[p + 1] += fstart[p]
-        pstart[p + 1] += pstart[p]
-    fill = pstart[:-1].copy()
-    inc = np.empty(m, dtype=np.int64)
-    for q in range(m):
-        b = pj[q]
-        inc[fill[b]] = q
-        fill[b] += 1
-    return fstart, pstart, inc
 
 
 @nb.njit(cache=True, nogil=True, inline="always")

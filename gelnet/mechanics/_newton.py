@@ -83,17 +83,6 @@ def _max_norm(d):
     return float(np.sqrt((d * d).sum(axis=1).max()))
 
 
-def _checked_solve(fac, b):
-    """fac.solve(b) with one refinement step and the general LU when the symmetric solve is inaccurate."""
-    dx = fac.solve(b)
-    if fac.method == "symmetric" and not fac.residual(dx, b) <= 1e-6:
-        dx = dx + fac.solve(b - fac.matvec(dx))
-        if not fac.residual(dx, b) <= 1e-6:  # diagonal pivots failed (an indefinite K)
-            fac.use_general()
-            dx = fac.solve(b)
-    return dx
-
-
 def newton_polish(
     x, *, radii, box, potential, force_energy, build_pairs, skin, fmax, max_iter=300, max_move=None, log=None
 ):
@@ -185,7 +174,7 @@ def newton_polish(
                 mu_rel *= 100.0
                 continue
             n_factor += 1
-            dx = _checked_solve(fac, F.ravel()).reshape(-1, 3)
+            dx = fac.solve_checked(F.ravel()).reshape(-1, 3)
             slope = -float((F * dx).sum())  # directional derivative of E along dx
             if not np.all(np.isfinite(dx)) or slope >= 0.0:  # not a descent direction
                 mu_rel *= 100.0
@@ -215,7 +204,7 @@ def newton_polish(
                             corrector = False
                     if corrector:
                         for _c in range(_CORRECTOR_STEPS):
-                            dc = _checked_solve(corrector, F2.ravel()).reshape(-1, 3)
+                            dc = corrector.solve_checked(F2.ravel()).reshape(-1, 3)
                             cm = _max_norm(dc)
                             y = y + (min(1.0, radius / cm) if cm > 0 else 1.0) * dc
                             trial = evaluate(y)

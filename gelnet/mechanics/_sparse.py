@@ -20,6 +20,7 @@ import numpy as np
 
 __all__ = ["Factor", "factorize"]
 
+
 class Factor:
     """A factorised sparse symmetric matrix ``K``: :meth:`solve`, its inertia ``n_negative`` and the pivots.
 
@@ -59,9 +60,17 @@ class Factor:
         lu = self._gen if self.method == "general" else self._sym
         return lu.solve(np.asarray(b, dtype=np.float64))
 
-    def matvec(self, x):
-        """K x."""
-        return self._K @ x
+    def solve_checked(self, b, rtol: float = 1e-6):
+        """K^{-1} b through the symmetric factorisation, refined once, and by the general LU if its relative residual
+        stays above ``rtol`` (diagonal pivots can fail on an indefinite K)."""
+        b = np.asarray(b, dtype=np.float64)
+        x = self.solve(b)
+        if self.method == "symmetric" and not self.residual(x, b) <= rtol:
+            x = x + self.solve(b - self._K @ x)
+            if not self.residual(x, b) <= rtol:
+                self.use_general()
+                x = self.solve(b)
+        return x
 
     def residual(self, x, b) -> float:
         """Relative residual ||K x - b|| / ||b||."""

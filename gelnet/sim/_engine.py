@@ -720,6 +720,16 @@ def check_same_run(out: Path, scene: Scene) -> None:
             )
 
 
+def check_fresh_out(out: Path, scene: Scene, *markers: Path) -> None:
+    """Refuse to start a new run in ``out`` when it already holds one: its trajectory or any of ``markers``
+    (the engine's checkpoint, status file) exists."""
+    if (out / scene.output.gsd).exists() or any(m.exists() for m in markers):
+        raise SimulationError(
+            f"{out} already holds a run. Pass resume=True (--resume) to continue or finish it, or choose another "
+            "out directory."
+        )
+
+
 def _default_out(scene: Scene) -> Path:
     return Path("runs") / f"{scene.name}-{scene.run_id}"
 
@@ -825,11 +835,8 @@ def run(scene, *, engine: str | None = None, out=None, resume: bool = False, pro
         resumed = True
     else:
         # with resume=True and no checkpoint yet (killed during placement) the run starts afresh
-        if not resume and (ck.exists() or (out / scene.output.gsd).exists()):
-            raise SimulationError(
-                f"{out} already holds a run. Pass resume=True (--resume) to continue or finish it, or choose another "
-                "out directory."
-            )
+        if not resume:
+            check_fresh_out(out, scene, ck)
         scene.write(out / SCENE_FILE)
         r.place()
         r.gsd = _open_gsd(out / scene.output.gsd, "w")

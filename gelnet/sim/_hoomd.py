@@ -737,7 +737,7 @@ def run_hoomd(scene, *, out, resume: bool = False, progress: bool = False, devic
     both engines start from the same configuration. HOOMD's noise differs (its own counter-based RNG, seed
     reduced to 16 bits).
     """
-    from ._engine import SCENE_FILE, STATUS_FILE, SimulationError, SimulationResult, _Run, _write_status
+    from ._engine import SCENE_FILE, STATUS_FILE, SimulationError, SimulationResult, _Run, _write_status, check_fresh_out
 
     h = _import_hoomd()
     scene = load_scene(scene)
@@ -762,11 +762,8 @@ def run_hoomd(scene, *, out, resume: bool = False, progress: bool = False, devic
         _truncate_after(out / scene.output.log, step0)
         mode, resumed = "ab", True
     else:
-        if not resume and (restart.exists() or (out / scene.output.gsd).exists() or (out / STATUS_FILE).exists()):
-            raise SimulationError(
-                f"{out} already holds a run. Pass resume=True (--resume) to continue or finish it, or choose another "
-                "out directory."
-            )
+        if not resume:
+            check_fresh_out(out, scene, restart, out / STATUS_FILE)
         scene.write(out / SCENE_FILE)
         r.place()
         sim.create_state_from_snapshot(_snapshot(h, plan, r.pos, r.vel, typ_names, r.box))

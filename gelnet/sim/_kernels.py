@@ -43,6 +43,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from ..topology._contact_kernels import counting_sort, pair_csr
 from ._kernels_meta import (  # noqa: F401
     NPRM, NTAB, P_CRANGE, P_DT, P_HMIN, P_KAPPA, P_KT, T_A, T_FC, T_GAMMA, T_LUB, T_LUBCUT, T_MCUT, T_MORSE, T_RCC,
     T_RCD, T_RCUT,
@@ -185,30 +186,6 @@ def _minimg_n(dx, dy, dz, Lx, Ly, Lz, xy, iLx, iLy, iLz):
 
 
 # ---------------------------------------------------------------------- pair forces (parallel, deterministic)
-@njit(cache=True)
-def pair_csr(pi, pj, n):
-    """Row starts of the pairs by finder and, per particle, the pairs where it is the partner.
-
-    ``pi`` must be non-decreasing (pairs grouped by the particle that found them, as :func:`build_pairs`
-    returns them): the pairs of finder p are ``fstart[p]:fstart[p+1]``. ``inc[pstart[p]:pstart[p+1]]``
-    lists the pairs q with pj[q] = p in increasing q. Cost O(N + M), serial (once per pair-list build).
-    """
-    m = pi.shape[0]
-    fstart = np.zeros(n + 1, dtype=np.int64)
-    pstart = np.zeros(n + 1, dtype=np.int64)
-    for q in range(m):
-        fstart[pi[q] + 1] += 1
-        pstart[pj[q] + 1] += 1
-    for p in range(n):
-        fstart[p + 1] += fstart[p]
-        pstart[p + 1] += pstart[p]
-    fill = pstart[:-1].copy()
-    inc = np.empty(m, dtype=np.int64)
-    for q in range(m):
-        b = pj[q]
-        inc[fill[b]] = q
-        fill[b] += 1
-    return fstart, pstart, inc
 
 
 @njit(cache=True)
@@ -608,17 +585,7 @@ def build_pairs(pos, typ, radii, box, tab, skin):
                 c = ncell[k] - 1
             cid[p, k] = c
         key[p] = typ[p] * ntot + (cid[p, 0] * n1 + cid[p, 1]) * n2 + cid[p, 2]
-    cstart = np.zeros(nt * ntot + 1, dtype=np.int64)
-    for p in range(n):
-        cstart[key[p] + 1] += 1
-    for c in range(nt * ntot):
-        cstart[c + 1] += cstart[c]
-    fillc = cstart[:-1].copy()
-    order = np.empty(n, dtype=np.int64)
-    for p in range(n):
-        c = key[p]
-        order[fillc[c]] = p
-        fillc[c] += 1
+    cstart, order = counting_sort(key, nt * ntot)
     spos = np.empty((n, 4))
     for t in prange(n):
         q = order[t]

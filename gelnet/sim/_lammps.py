@@ -31,7 +31,7 @@ from ..errors import GelnetWarning, InvalidInputError, MissingDependencyError
 from . import _lammps_script as LS
 from ._engine import (
     SCENE_FILE, STATUS_FILE, SimulationError, SimulationResult, Stage, _open_gsd, _Run,
-    _truncate_gsd, build_system, check_same_run, contact_stability, stage_loop, stages,
+    _truncate_gsd, build_system, check_fresh_out, check_same_run, contact_stability, stage_loop, stages,
 )
 from ._scene import Scene, load_scene
 
@@ -514,11 +514,8 @@ def _run_here(scene: Scene, out: Path, *, resume: bool, progress: bool, drop_lub
             r.log = _open_gsd(out / scene.output.log, "a")
         resumed = True
     else:
-        if not resume and (ck.exists() or (out / scene.output.gsd).exists()):
-            raise SimulationError(
-                f"{out} already holds a run. Pass resume=True (--resume) to continue or finish it, or choose another "
-                "out directory."
-            )
+        if not resume:
+            check_fresh_out(out, scene, ck)
         r.open()
         if r.rank == 0:
             scene.write(out / SCENE_FILE)
@@ -602,8 +599,8 @@ def run_lammps(scene, *, out=None, resume: bool = False, progress: bool = False,
     launcher = mpiexec()
     if launcher is None:
         raise MissingDependencyError(f"np > 1 needs an MPI launcher (mpiexec): {_PIP}.")
-    if not resume and ((out / LAMMPS_CHECKPOINT).exists() or (out / scene.output.gsd).exists()):
-        raise SimulationError(f"{out} already holds a run. Pass resume=True (--resume) to continue it.")
+    if not resume:
+        check_fresh_out(out, scene, out / LAMMPS_CHECKPOINT)
     spec = out / ".launch-scene.toml"
     spec.write_text(scene.to_toml())
     cmd = [launcher, "-np", str(np_), sys.executable, "-m", "gelnet.sim._lammps", "--scene", str(spec),

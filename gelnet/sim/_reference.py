@@ -87,16 +87,27 @@ def pair_scalar(h, r, evij, theta, ti, tj, tab, prm):
     return f, u
 
 
-def pair_forces(pos, vel, typ, radii, pi, pj, box, tab, prm, seed, step, force, virial, rate=0.0):
-    """numpy twin of _kernels.pair_forces (same arguments, same outputs)."""
+def min_image(d, box):
+    """Minimum images of separations ``d`` (M, 3) in the sheared box (Lx, Ly, Lz, xy, ...), modified in place,
+    and the y image shifts ``ny`` (the Lees-Edwards velocity offset needs them)."""
     Lx, Ly, Lz, xy = box[:4]
-    d = pos[pi] - pos[pj]
-    nz = np.rint(d[:, 2] / Lz)
-    d[:, 2] -= nz * Lz
+    d[:, 2] -= np.rint(d[:, 2] / Lz) * Lz
     ny = np.rint(d[:, 1] / Ly)
     d[:, 1] -= ny * Ly
     d[:, 0] -= ny * xy * Ly
     d[:, 0] -= np.rint(d[:, 0] / Lx) * Lx
+    return d, ny
+
+
+def all_pairs(pos, box):
+    """Every pair i < j and its minimum-image separation pos[i] - pos[j] (O(N^2))."""
+    i, j = np.triu_indices(len(pos), 1)
+    return i, j, min_image(pos[i] - pos[j], box)[0]
+
+
+def pair_forces(pos, vel, typ, radii, pi, pj, box, tab, prm, seed, step, force, virial, rate=0.0):
+    """numpy twin of _kernels.pair_forces (same arguments, same outputs)."""
+    d, ny = min_image(pos[pi] - pos[pj], box)
     r = np.sqrt(np.sum(d * d, axis=1))
     ti, tj = typ[pi], typ[pj]
     h = r - radii[pi] - radii[pj]
@@ -104,7 +115,7 @@ def pair_forces(pos, vel, typ, radii, pi, pj, box, tab, prm, seed, step, force, 
     pi, pj, d, r, h, ti, tj, ny = pi[keep], pj[keep], d[keep], r[keep], h[keep], ti[keep], tj[keep], ny[keep]
     e = d / r[:, None]
     dv = vel[pi] - vel[pj]
-    dv[:, 0] -= ny * rate * Ly  # Lees-Edwards: the image of j (x_j + ny a2) streams at v_j + ny rate Ly
+    dv[:, 0] -= ny * rate * box[1]  # Lees-Edwards: the image of j (x_j + ny a2) streams at v_j + ny rate Ly
     evij = np.sum(e * dv, axis=1)
     noisy = (tab[T_GAMMA, ti, tj] != 0) | (tab[T_LUB, ti, tj] != 0)
     theta = np.where(noisy, pair_noise(seed, step, pi, pj), 0.0)
@@ -120,15 +131,7 @@ def pair_forces(pos, vel, typ, radii, pi, pj, box, tab, prm, seed, step, force, 
 
 def build_pairs(pos, typ, radii, box, tab, skin):
     """O(N^2) twin of _kernels.build_pairs (pairs sorted by i, then j)."""
-    n = len(pos)
-    Lx, Ly, Lz, xy = box[:4]
-    i, j = np.triu_indices(n, 1)
-    d = pos[i] - pos[j]
-    ny = np.rint(d[:, 1] / Ly)
-    d[:, 2] -= np.rint(d[:, 2] / Lz) * Lz
-    d[:, 1] -= ny * Ly
-    d[:, 0] -= ny * xy * Ly
-    d[:, 0] -= np.rint(d[:, 0] / Lx) * Lx
+    i, j, d = all_pairs(pos, box)
     h = np.sqrt(np.sum(d * d, axis=1)) - radii[i] - radii[j]
     keep = h < tab[T_RCUT, typ[i], typ[j]] + skin
     return i[keep].astype(np.int64), j[keep].astype(np.int64)

@@ -24,6 +24,14 @@ def _minimg(d, periodic):
             d[k] -= np.rint(d[k])
 
 @nb.njit(cache=True, nogil=True, inline="always")
+def _axis_cell(c, n, periodic):
+    """Cell index c along an axis of n cells: wrapped when periodic, -1 outside an open axis."""
+    if periodic:
+        return c % n
+    return c if 0 <= c < n else -1
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
 def neighbour_cells(ca0, cb0, ce0, n0, n1, n2, periodic, seen):
     """The distinct cells of the 3 x 3 x 3 stencil around cell (ca0, cb0, ce0), into ``seen``; returns how many.
 
@@ -32,22 +40,16 @@ def neighbour_cells(ca0, cb0, ce0, n0, n1, n2, periodic, seen):
     """
     nseen = 0
     for a in range(-1, 2):
-        ca = ca0 + a
-        if periodic[0]:
-            ca = ca % n0
-        elif ca < 0 or ca >= n0:
+        ca = _axis_cell(ca0 + a, n0, periodic[0])
+        if ca < 0:
             continue
         for b in range(-1, 2):
-            cb = cb0 + b
-            if periodic[1]:
-                cb = cb % n1
-            elif cb < 0 or cb >= n1:
+            cb = _axis_cell(cb0 + b, n1, periodic[1])
+            if cb < 0:
                 continue
             for e in range(-1, 2):
-                ce = ce0 + e
-                if periodic[2]:
-                    ce = ce % n2
-                elif ce < 0 or ce >= n2:
+                ce = _axis_cell(ce0 + e, n2, periodic[2])
+                if ce < 0:
                     continue
                 c = (ca * n1 + cb) * n2 + ce
                 dup = False
@@ -59,6 +61,40 @@ def neighbour_cells(ca0, cb0, ce0, n0, n1, n2, periodic, seen):
                     seen[nseen] = c
                     nseen += 1
     return nseen
+
+
+@nb.njit(cache=True, nogil=True)
+def counting_sort(keys, nkeys):
+    """Stable counting sort of integer ``keys`` in [0, nkeys): bucket starts (nkeys + 1,) and the indices in key order.
+
+    The indices with key c are ``order[start[c]:start[c + 1]]``, increasing. O(N + nkeys), serial.
+    """
+    n = keys.shape[0]
+    start = np.zeros(nkeys + 1, dtype=np.int64)
+    for p in range(n):
+        start[keys[p] + 1] += 1
+    for c in range(nkeys):
+        start[c + 1] += start[c]
+    fill = start[:-1].copy()
+    order = np.empty(n, dtype=np.int64)
+    for p in range(n):
+        c = keys[p]
+        order[fill[c]] = p
+        fill[c] += 1
+    return start, order
+
+
+@nb.njit(cache=True, nogil=True)
+def pair_csr(pi, pj, n):
+    """Finder rows and partner incidence of a half pair list grouped by finder (``pi`` non-decreasing).
+
+    The pairs found by p are ``fstart[p]:fstart[p+1]``; ``inc[pstart[p]:pstart[p+1]]`` lists the pairs
+    q with ``pj[q] == p`` in increasing q. O(N + M), serial (once per pair-list build). Used by the
+    deterministic parallel force kernels of the FIRE quench and of the embedded engine.
+    """
+    fstart, _ = counting_sort(pi, n)
+    pstart, inc = counting_sort(pj, n)
+    return fstart, pstart, inc
 
 
 @nb.njit(cache=True, parallel=True, nogil=True)
@@ -185,17 +221,7 @@ def sort_into_cells(s, periodic, ncell, lo, span):
                 c = ncell[k] - 1
             cidx[p, k] = c
         cell_of[p] = (cidx[p, 0] * n1 + cidx[p, 1]) * n2 + cidx[p, 2]
-    start = np.zeros(ntot + 1, dtype=np.int64)
-    for p in range(n):
-        start[cell_of[p] + 1] += 1
-    for c in range(ntot):
-        start[c + 1] += start[c]
-    fill = start[:-1].copy()
-    order = np.empty(n, dtype=np.int64)
-    for p in range(n):
-        c = cell_of[p]
-        order[fill[c]] = p
-        fill[c] += 1
+    start, order = counting_sort(cell_of, ntot)
     return cidx, start, order
 
 

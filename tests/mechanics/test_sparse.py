@@ -30,11 +30,9 @@ def test_factorize_inertia_and_solve_match_dense(n_negative, rng):
         b = rng.standard_normal(n)
         x_ref = np.linalg.solve(K.toarray(), b)
         assert fac.n_negative == int((lam < 0).sum()) == n_negative
-        x = fac.solve(b)
-        if fac.residual(x, b) > 1e-8:  # diagonal pivots may fail on an indefinite K: the general LU is the answer
-            fac.use_general()
-            x = fac.solve(b)
-            assert fac.method == "general"
+        # diagonal pivots may fail on an indefinite K: solve_checked refines, then falls back to the general LU
+        x = fac.solve_checked(b, rtol=1e-8)
+        assert fac.residual(x, b) <= 1e-8
         np.testing.assert_allclose(x, x_ref, rtol=1e-7, atol=1e-9 * np.abs(x_ref).max())
 
 

@@ -170,17 +170,6 @@ def test_plan_dataframe_and_seed():
 
 
 # ---------------------------------------------------------------------- fake hoomd
-def _pairs_min_image(pos, box):
-    Lx, Ly, Lz, xy = box
-    n = len(pos)
-    i, j = np.triu_indices(n, 1)
-    d = pos[i] - pos[j]
-    ny = np.rint(d[:, 1] / Ly)
-    d[:, 2] -= np.rint(d[:, 2] / Lz) * Lz
-    d[:, 1] -= ny * Ly
-    d[:, 0] -= ny * xy * Ly
-    d[:, 0] -= np.rint(d[:, 0] / Lx) * Lx
-    return i, j, d
 
 
 class _TP(dict):
@@ -352,7 +341,7 @@ def make_fake_hoomd(*, deformer=None, dpdmorse=False, version="5.0.0"):
             names = [p.types[t] for t in p.typeid]
             pos, vel = np.asarray(p.position, float), np.asarray(p.velocity, float)
             F, Wp = np.zeros((p.N, 3)), np.zeros((p.N, 6))
-            i, j, d = _pairs_min_image(pos, snap.configuration.box[:4])
+            i, j, d = R.all_pairs(pos, snap.configuration.box[:4])
             for a, b, dv in zip(i, j, d):
                 key = (names[a], names[b])
                 rc = self.r_cut.get_pair(*key)

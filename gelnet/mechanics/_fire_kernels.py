@@ -18,7 +18,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from ..topology._contact_kernels import neighbour_cells, pair_csr, sort_into_cells
+from ..topology._contact_kernels import minus_partner_forces, neighbour_cells, pair_csr, sort_into_cells
 
 
 
@@ -197,14 +197,7 @@ def forces_parallel(x, pj, fstart, pstart, inc, radii, matrix, inverse, periodic
             out[a, 2] = sz
         blk[bk] = ep
     for p in nb.prange(n):
-        fx = out[p, 0]
-        fy = out[p, 1]
-        fz = out[p, 2]
-        for k in range(pstart[p], pstart[p + 1]):
-            q = inc[k]
-            fx -= pf[q, 0]
-            fy -= pf[q, 1]
-            fz -= pf[q, 2]
+        fx, fy, fz = minus_partner_forces(out[p, 0], out[p, 1], out[p, 2], p, pstart, inc, pf)
         out[p, 0] = fx
         out[p, 1] = fy
         out[p, 2] = fz

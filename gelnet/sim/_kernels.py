@@ -43,7 +43,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from ..topology._contact_kernels import counting_sort, pair_csr
+from ..topology._contact_kernels import counting_sort, minus_partner_forces, pair_csr
 from ._kernels_meta import (  # noqa: F401
     NPRM, NTAB, P_CRANGE, P_DT, P_HMIN, P_KAPPA, P_KT, T_A, T_FC, T_GAMMA, T_LUB, T_LUBCUT, T_MCUT, T_MORSE, T_RCC,
     T_RCD, T_RCUT,
@@ -361,14 +361,7 @@ def _finish(pstart, inc, pf, fself, force, pos, vel, zeta, mass, kT, dt, rate, k
     n = force.shape[0]
     hdt = 0.5 * dt
     for p in prange(n):
-        fx = fself[p, 0]
-        fy = fself[p, 1]
-        fz = fself[p, 2]
-        for k in range(pstart[p], pstart[p + 1]):
-            q = inc[k]
-            fx -= pf[q, 0]
-            fy -= pf[q, 1]
-            fz -= pf[q, 2]
+        fx, fy, fz = minus_partner_forces(fself[p, 0], fself[p, 1], fself[p, 2], p, pstart, inc, pf)
         z = zeta[p]
         if z != 0.0:
             lx, ly, lz = _langevin_one(pos, vel, z, kT, dt, rate, key, p)

@@ -97,6 +97,18 @@ def pair_csr(pi, pj, n):
     return fstart, pstart, inc
 
 
+@nb.njit(cache=True, nogil=True, inline="always")
+def minus_partner_forces(fx, fy, fz, p, pstart, inc, pf):
+    """(fx, fy, fz) minus the per-pair forces ``pf`` of the pairs where p is the partner, in pair order (the fixed
+    order that makes the parallel force kernels deterministic)."""
+    for k in range(pstart[p], pstart[p + 1]):
+        q = inc[k]
+        fx -= pf[q, 0]
+        fy -= pf[q, 1]
+        fz -= pf[q, 2]
+    return fx, fy, fz
+
+
 @nb.njit(cache=True, parallel=True, nogil=True)
 def cell_pairs(s, matrix, periodic, ncell, lo, span, rcut, radii, delta):
     n = s.shape[0]

@@ -193,22 +193,28 @@ def _cmd_selftest(args) -> int:
 
 
 def _cmd_demo(args) -> int:
-    from . import io
+    from . import _warmup, io
 
     out = Path(args.out)
     sim_out = out / "sim"
     seed = [] if args.seed is None else ["--seed", str(args.seed)]
-    rc = _cmd_simulate(args, ["--scene", "demo", "--out", str(sim_out), *seed, "--resume"] + (["--quiet"] if args.quiet else []))
-    if rc:
-        return rc
-    trajs = sorted(sim_out.rglob("trajectory.gsd"), key=lambda p: p.stat().st_mtime)
-    if not trajs:
-        print(f"gelnet demo: the simulation wrote no GSD trajectory under {sim_out}.", file=sys.stderr)
-        return 1
-    frame = io.read_frame(trajs[-1], index=-1)
-    # the demo gel is a thermal frame: quench it so that the modulus split is the paper's athermal one
-    summary = analyze_frame(frame, out / "analysis", delta=args.delta, seed=0 if args.seed is None else args.seed,
-                            quiet=args.quiet, quench=True)
+    # compile the analysis kernels on the second core while the simulation runs on the first (_warmup.py)
+    warmup = _warmup.start()
+    try:
+        rc = _cmd_simulate(args, ["--scene", "demo", "--out", str(sim_out), *seed, "--resume"] + (["--quiet"] if args.quiet else []))
+        if rc:
+            return rc
+        trajs = sorted(sim_out.rglob("trajectory.gsd"), key=lambda p: p.stat().st_mtime)
+        if not trajs:
+            print(f"gelnet demo: the simulation wrote no GSD trajectory under {sim_out}.", file=sys.stderr)
+            return 1
+        frame = io.read_frame(trajs[-1], index=-1)
+        # the demo gel is a thermal frame: quench it so that the modulus split is the paper's athermal one
+        summary = analyze_frame(frame, out / "analysis", delta=args.delta, seed=0 if args.seed is None else args.seed,
+                                quiet=args.quiet, quench=True)
+    finally:
+        if warmup is not None and warmup.poll() is None:
+            warmup.terminate()
     print(json.dumps(summary, indent=2, default=str))
     _say(args, f"demo gel: {trajs[-1]}; analysis: {out / 'analysis'}")
     return 0

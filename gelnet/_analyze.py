@@ -463,6 +463,7 @@ def analyze(
     cluster_options: dict | None = None,
     d2min_cutoff: float | None = None,
     yield_frames=None,
+    yield_threshold: float | None = None,
     backend: str = "serial",
     n_jobs: int | None = None,
     open_options: dict | None = None,
@@ -523,6 +524,11 @@ def analyze(
         (5 × the median radius).
     yield_frames : sequence of int, optional
         Frames followed for yielding (default every frame after the reference).
+    yield_threshold : float, optional
+        Gap beyond which a quiescent bond counts as broken (:func:`gelnet.yielding.bond_survival`).
+        Default: the interaction range 3/κ of the potential the trajectory was sheared with, read
+        from the ``scene.toml`` that ``gelnet simulate`` writes beside its trajectory (κ a = 10
+        gives 0.3); without a scene, ``delta``. The value used and its origin are in ``notes``.
     backend, n_jobs :
         Frame backend of the yielding analyses ("serial", "processes", "dask").
     open_options : dict, optional
@@ -669,9 +675,15 @@ def analyze(
             t0 = time.perf_counter()
             # the yielding functions open (and close) their own view of the source
             frames_src = frames if src is None else source
+            if yield_threshold is None:
+                yield_threshold, origin = _scene_break_threshold(source, delta)
+            else:
+                yield_threshold = check_float(yield_threshold, "yield_threshold", func, low=0.0, low_inclusive=False)
+                origin = "given"
+            notes.append(f"yielding: bond-break threshold h > {yield_threshold:g} ({origin})")
             ydict, overshoot, yhit, ynotes, yun = _yielding(
                 frames_src, n_frames, k, net, table, fr, fdigest, store, d2min_cutoff, yield_frames, backend, n_jobs,
-                progress, delta, classes)
+                progress, delta, classes, yield_threshold)
             notes += ynotes
             unavailable.update(yun)
             stages.done("yielding", t0, yhit)
@@ -683,6 +695,7 @@ def analyze(
               "reference": k if yielding else None,
               "yielding": bool(yielding), "seed": seed if not isinstance(seed, np.random.Generator) else "Generator",
               "delta": delta, "fraction": fraction, "ebc_k": ebc_k, "cluster_options": cluster_options or {},
+              "yield_threshold": yield_threshold if yielding else None,
               "potential": repr(potential) if potential is not None else "Morse()",
               "cache": str(store.path) if store.enabled else None}
     del t_total
@@ -765,8 +778,31 @@ def _modulus(fr, net, table, potential, store, digest, delta):
 _YIELD_TABLES = ("survival", "d2min", "fabric", "bond_strain", "stress")
 
 
+def _scene_break_threshold(source, delta):
+    """(threshold, origin): 3/κ of the shear stage of the scene beside a simulated trajectory, else ``delta``.
+
+    ``gelnet simulate`` writes ``scene.toml`` beside ``trajectory.gsd``; its shear stage's κ (or the
+    gelation κ when the shear keeps it) sets the range of the potential the bonds were sheared with.
+    """
+    path = getattr(source, "path", source)
+    if isinstance(path, (str, os.PathLike)):
+        scene_file = Path(path).parent / "scene.toml"
+        if scene_file.is_file():
+            try:
+                from .sim import Scene
+
+                scene = Scene.from_toml(scene_file)
+            except Exception as exc:  # a damaged or foreign scene file: say so and fall back
+                return delta, f"the contact delta; {scene_file} could not be read: {exc}"
+            shear = scene.protocol.shear
+            if shear is not None:
+                kappa = shear.kappa if shear.kappa else scene.interactions.kappa
+                return 3.0 / kappa, f"3/kappa of the shear stage in {scene_file}, kappa = {kappa:g}"
+    return delta, "the contact delta: no scene with a shear stage beside the trajectory"
+
+
 def _yielding(src, n_frames, ref, net, table, fr, fdigest, store, d2min_cutoff, yield_frames, backend, n_jobs,
-              progress, delta, classes):
+              progress, delta, classes, threshold):
     """Yielding tables; returns (dict, overshoot, cached, notes, unavailable)."""
     unavailable = {}
     notes = []
@@ -789,6 +825,7 @@ def _yielding(src, n_frames, ref, net, table, fr, fdigest, store, d2min_cutoff, 
     key = None
     if fdigest is not None:
         key = store.key("yielding", input=fdigest, params={"ref": ref, "frames": idx, "delta": delta,
+                                                           "threshold": threshold,
                                                            "cutoff": d2min_cutoff, "classes": list(classes),
                                                            "table": frame_digest(fr) + str(
                                                                [] if cls_table is None else
@@ -803,7 +840,7 @@ def _yielding(src, n_frames, ref, net, table, fr, fdigest, store, d2min_cutoff, 
     out = {}
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        out["survival"] = Y.bond_survival(src, classes=cls_table, **common)
+        out["survival"] = Y.bond_survival(src, classes=cls_table, threshold=threshold, **common)
         out["d2min"] = Y.d2min_series(src, cutoff=d2min_cutoff, classes=cls_table, **common).table
         out["fabric"] = Y.bond_orientation(src, classes=cls_table, **common)
         out["bond_strain"] = Y.bond_strain(src, classes=cls_table, **common)
@@ -817,7 +854,10 @@ def _yielding(src, n_frames, ref, net, table, fr, fdigest, store, d2min_cutoff, 
             if len(stress) >= 5:
                 o = Y.stress_overshoot(stress["strain"].to_numpy(), stress["stress"].to_numpy())
                 overshoot = {"found": bool(o.found), "strain": float(o.strain), "stress": float(o.stress),
-                             "index": int(o.index), "drop": float(o.drop)}
+                             "index": int(o.index), "drop": float(o.drop), "startup_strain": float(o.startup_strain)}
+                if o.startup_index >= 0:
+                    notes.append(f"yielding: the stress maximum at strain {o.startup_strain:.3g} is a start-up "
+                                 "transient (it decays and the stress rises again to the overshoot); set aside")
         except InvalidInputError as exc:
             unavailable["stress"] = f"no stress-strain: {exc}"
     notes += [f"yielding: {w.message}" for w in caught]

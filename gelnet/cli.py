@@ -152,7 +152,7 @@ def _cmd_analyze(args) -> int:
     cluster_options = cluster_options or None
     a = analyze(
         args.file, frame=args.frame, classes=ALL_CLASSES if classes is None else classes, delta=args.delta,
-        seed=args.seed, mechanics=not args.no_mechanics, quench=args.quench, reference=args.reference, cache=_cache_arg(args),
+        seed=args.seed, mechanics=not args.no_mechanics, quench=args.quench, reference=args.reference, yield_threshold=args.yield_threshold, cache=_cache_arg(args),
         progress=not args.quiet, cluster_options=cluster_options, open_options=opts or None,
         backend=args.backend, n_jobs=args.jobs,
     )
@@ -253,6 +253,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true")
     p.add_argument("--reference", type=int, default=None,
                    help="reference (quiescent) frame: also analyse yielding over the later frames")
+    p.add_argument("--yield-threshold", type=float, default=None,
+                   help="gap beyond which a quiescent bond is broken (default: 3/kappa of the shear stage in the "
+                        "scene.toml beside the trajectory, else --delta)")
     p.add_argument("--no-mechanics", action="store_true", help="skip the shear modulus (G_A, G_NA)")
     p.add_argument("--quench", action="store_true",
                    help="energy-minimise the frame first (athermal modulus of a thermal simulation frame)")

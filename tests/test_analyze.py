@@ -1,5 +1,6 @@
 """gelnet.analyze and `gelnet analyze` end to end on a small sheared gel, checked against independent references."""
 
+import dataclasses
 import json
 import time
 
@@ -219,3 +220,40 @@ def test_quench_analyses_the_minimised_frame(tmp_path, rng):
     b = gelnet.analyze(frame, classes=("tetrahedra",), quench=True, cache=tmp_path)
     assert b.cached.get("quench") is True
     pd.testing.assert_frame_equal(a.bond_table, b.bond_table)
+
+
+@pytest.mark.parametrize("shear_kappa", [10.0, None])
+def test_yield_threshold_from_the_scene_beside_the_trajectory(tmp_path, shear_kappa):
+    import gelnet.sim as gs
+
+    from analysis_data import sheared_trajectory, small_gel
+
+    traj = tmp_path / "trajectory.gsd"
+    frame = small_gel(200, seed=3)
+    sheared_trajectory(traj, frame, seed=3, n_frames=8, max_strain=1.5)
+    options = dict(classes=("tetrahedra",), mechanics=False, reference=0, cache=False)
+    # no scene: the contact delta
+    bare = gelnet.analyze(traj, **options)
+    assert bare.params["yield_threshold"] == 0.05
+    assert any("threshold h > 0.05 (the contact delta" in n for n in bare.notes)
+    # the scene that gelnet simulate writes beside its trajectory: its shear stage's kappa sets the range 3/kappa
+    scene = gs.load_scene("paper-bimodal-reduced")
+    shear = gs.Shear(strain=3.0, mason=5.9, kappa=shear_kappa)
+    scene = dataclasses.replace(scene, protocol=dataclasses.replace(scene.protocol, shear=shear))
+    scene.write(tmp_path / "scene.toml")
+    a = gelnet.analyze(traj, **options)
+    want = 3.0 / (10.0 if shear_kappa else scene.interactions.kappa)
+    assert a.params["yield_threshold"] == pytest.approx(want)
+    assert any(f"threshold h > {want:g}" in n for n in a.notes)
+    # brute force: a reference bond is broken once its gap has exceeded the threshold in some frame
+    net = a.network
+    broken = np.zeros(net.n_bonds, dtype=bool)
+    surv = a.yielding["survival"]
+    with gelnet.io.open(traj) as t:
+        for k, f in enumerate(t):
+            d = f.box.minimum_image(f.positions[net.j] - f.positions[net.i])
+            broken |= np.linalg.norm(d, axis=1) - f.radii[net.i] - f.radii[net.j] > want
+            got = surv[(surv["frame"] == k) & (surv["class"] == "all")]["fraction_broken"].item()
+            assert got == pytest.approx(broken.mean())
+    # an explicit threshold wins
+    assert gelnet.analyze(traj, yield_threshold=0.2, **options).params["yield_threshold"] == 0.2

@@ -49,10 +49,7 @@ class GelSummary:
 def gel_summary(frame, *, delta: float = 0.05) -> GelSummary:
     r"""Mean coordination and percolation of the contact network ``h_ij <= delta`` of a frame.
 
-    Percolation is detected by unwrapping each connected component along a spanning tree
-    (breadth-first, following minimum-image bond vectors) and collecting, for every bond not in the
-    tree, the lattice vector ``n = round(M^{-1}(u_j - u_i - r_ij))`` by which its ends disagree; the
-    rank of those vectors is the number of independent directions in which the cluster is infinite.
+    Percolation: :func:`gelnet.topology.percolation_dimension` of the largest cluster.
 
     Cost O(N + n_bonds) after the contact search.
 
@@ -65,39 +62,17 @@ def gel_summary(frame, *, delta: float = 0.05) -> GelSummary:
     >>> s.mean_coordination, s.percolation_dimension
     (2.0, 1)
     """
-    from ..topology import contact_network
     from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import breadth_first_order, connected_components
+    from scipy.sparse.csgraph import connected_components
+
+    from ..topology import contact_network, percolation_dimension
 
     frame = as_frame(frame, "gel_summary")
     net = contact_network(frame, delta=delta)
     n = frame.n_particles
-    i, j, vec = net.i, net.j, net.vectors
-    nb = len(i)
+    nb = net.n_bonds
     if nb == 0:
         return GelSummary(n, 0, 0.0, 1.0 / max(n, 1), 0)
-    A = coo_matrix((np.ones(nb), (i, j)), shape=(n, n)).tocsr()
-    A = A + A.T
-    ncomp, lab = connected_components(A, directed=False)
-    sizes = np.bincount(lab)
-    big = int(np.argmax(sizes))
-    root = int(np.flatnonzero(lab == big)[0])
-    order, pred = breadth_first_order(A, root, directed=False, return_predecessors=True)
-    # bond vector lookup: r_j - r_i for (i, j); reversed edges get the negative
-    u = np.full((n, 3), np.nan)
-    u[root] = 0.0
-    key = {}
-    for b in range(nb):
-        key[(int(i[b]), int(j[b]))] = b
-    for p in order[1:]:
-        q = int(pred[p])
-        b = key.get((q, int(p)))
-        d = vec[b] if b is not None else -vec[key[(int(p), q)]]
-        u[p] = u[q] + d
-    inv = frame.box.inverse
-    inb = (lab[i] == big)
-    mism = (u[j[inb]] - u[i[inb]] - vec[inb]) @ inv.T
-    nvec = np.rint(mism)
-    nvec = nvec[np.any(nvec != 0, axis=1)]
-    rank = int(np.linalg.matrix_rank(nvec)) if len(nvec) else 0
-    return GelSummary(n, nb, 2.0 * nb / n, float(sizes[big]) / n, rank)
+    A = coo_matrix((np.ones(nb), (net.i, net.j)), shape=(n, n))
+    sizes = np.bincount(connected_components(A, directed=False)[1])
+    return GelSummary(n, nb, 2.0 * nb / n, float(sizes.max()) / n, percolation_dimension(net))

@@ -12,6 +12,7 @@ from ._clusters import Clusters, ValidationReport, clusters, gaussian_mixture_bi
 from ._embedding import node_embedding
 from ._walks import random_walks
 from ._network import ContactNetwork
+from ._percolation import Percolation, percolation_dimension, percolation_time
 from ._tetrahedra import Bipyramids, Tetrahedra, bipyramids, tetrahedra
 
 __all__ = [
@@ -26,6 +27,9 @@ __all__ = [
     "random_walks",
     "validate_clusters",
     "ContactNetwork",
+    "Percolation",
+    "percolation_dimension",
+    "percolation_time",
     "contact_network",
     "Bipyramids",
     "Tetrahedra",

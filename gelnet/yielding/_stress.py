@@ -145,6 +145,10 @@ class Overshoot:
         The smoothed curve.
     window_points : int
         Smoothing window in samples.
+    startup_index : int
+        Sample index of the maximum set aside as a start-up transient (-1 if none).
+    startup_strain : float
+        Its strain (NaN if none).
     """
 
     found: bool
@@ -155,6 +159,8 @@ class Overshoot:
     drop: float
     smoothed: np.ndarray
     window_points: int
+    startup_index: int = -1
+    startup_strain: float = float("nan")
 
 
 def stress_overshoot(
@@ -165,6 +171,7 @@ def stress_overshoot(
     smoothing: str = "savgol",
     polyorder: int = 2,
     min_drop: float = 0.05,
+    startup: float | str = "auto",
 ) -> Overshoot:
     r"""Find the stress overshoot: the first maximum of the smoothed curve followed by a real drop.
 
@@ -179,6 +186,15 @@ def stress_overshoot(
        (on a flat top, its middle sample).
        Noise bumps on the rising elastic branch fail this test because their drop is
        measured against the whole curve's range, not against their own height.
+    3. **Start-up transient**: when the shear is switched on, the first frames can carry
+       a stress spike (kinetic and viscous stress before the flow profile is set up)
+       that decays before the elastic rise. With ``startup="auto"`` the first
+       qualifying maximum is set aside as such a transient when it lies within the
+       first 5 % of the strain range *and* the curve rises again, from the valley after
+       it, by at least ``min_drop`` of the range to a later qualifying maximum (the
+       elastic overshoot). A number ignores every maximum below that strain; ``0``
+       turns the rule off. The maximum set aside is reported in ``startup_index`` and
+       ``startup_strain``.
 
     Parameters
     ----------
@@ -192,6 +208,9 @@ def stress_overshoot(
         Savitzky-Golay polynomial order (< window points).
     min_drop : float
         Required drop after the peak, fraction of the smoothed range (default 5 %).
+    startup : "auto" or float
+        Start-up transient rule (step 3): "auto", or a strain below which maxima are
+        ignored (0: none).
 
     Returns
     -------
@@ -244,6 +263,12 @@ def stress_overshoot(
         s = y.copy()
     rng = float(s.max() - s.min())
     need = min_drop * rng
+    auto = isinstance(startup, str)
+    if auto:
+        check_choice(startup, "startup", func, ("auto",))
+    else:
+        startup = check_float(startup, "startup", func, low=0.0)
+    peaks = []  # (index, drop) of every qualifying maximum, in order
     m = np.flatnonzero((s[1:-1] >= s[:-2]) & (s[1:-1] > s[2:])) + 1
     for k in m:
         after = s[k + 1 :]
@@ -252,19 +277,31 @@ def stress_overshoot(
         if len(seg) == 0:
             continue
         d = s[k] - seg.min()
-        if rng > 0 and d >= need and d > 0:
-            left = k
-            while left > 0 and s[left - 1] == s[k]:  # flat top (running medians make them): take its middle
-                left -= 1
-            k = (left + k) // 2
-            return Overshoot(True, float(x[k]), float(s[k]), float(y[k]), int(k), d / rng, s, npts)
+        if rng > 0 and d >= need and d > 0 and (auto or x[k] - x[0] >= startup):
+            peaks.append((int(k), float(d)))
+    skipped = -1
+    if auto and len(peaks) >= 2 and x[peaks[0][0]] - x[0] <= 0.05 * span:
+        first = peaks[0][0]
+        later = [p for p in peaks[1:] if s[p[0]] - s[first:p[0] + 1].min() >= need]
+        if later:
+            skipped = peaks[0][0]
+            peaks = later
+    if peaks:
+        k, d = peaks[0]
+        left = k
+        while left > 0 and s[left - 1] == s[k]:  # flat top (running medians make them): take its middle
+            left -= 1
+        k = (left + k) // 2
+        return Overshoot(True, float(x[k]), float(s[k]), float(y[k]), int(k), d / rng, s, npts, skipped,
+                         float(x[skipped]) if skipped >= 0 else float("nan"))
     warnings.warn(
         f"{func} found no maximum followed by a drop of at least {min_drop:.0%} of the stress range; the curve may be "
         "monotonic or end before the drop. Returning found=False.",
         GelnetWarning,
         stacklevel=2,
     )
-    return Overshoot(False, float("nan"), float("nan"), float("nan"), -1, 0.0, s, npts)
+    return Overshoot(False, float("nan"), float("nan"), float("nan"), -1, 0.0, s, npts, skipped,
+                     float(x[skipped]) if skipped >= 0 else float("nan"))
 
 
 def overshoot_strain(strain, stress=None, **options) -> float:

@@ -84,3 +84,43 @@ def test_mark_overshoot():
     assert line.get_xdata()[0] == 0.3 and line.get_linestyle() == "--"
     assert mark_overshoot(ax, float("nan")) is None
     plt.close(fig)
+
+
+def _startup_curve(g, spike=3.0, peak=0.4):
+    """Elastic rise to an overshoot near ``peak`` and a plateau, plus a start-up spike decaying over the first frames."""
+    elastic = (g / peak) * np.exp(1 - g / peak) + 0.3 * (1 - np.exp(-g))
+    return elastic + spike * np.exp(-g / 0.03) * (g > 0)
+
+
+@pytest.mark.parametrize("spike", [3.0, 6.0])
+def test_startup_transient_is_not_the_overshoot(rng, spike):
+    # coarse frames (the issue's case: the spike sits in the first frame, too few samples to smooth it away)
+    g = np.linspace(0, 3, 61)
+    s = _startup_curve(g, spike=spike) + 0.005 * rng.standard_normal(len(g))
+    naive = stress_overshoot(g, s, startup=0)
+    assert naive.strain <= 0.1
+    res = stress_overshoot(g, s)
+    # the analytic overshoot of the elastic part: (1/p)(1 - g/p) e^(1-g/p) + 0.3 e^-g = 0
+    from scipy.optimize import brentq
+
+    p = 0.4
+    want = brentq(lambda x: (1 - x / p) * np.exp(1 - x / p) / p + 0.3 * np.exp(-x), 0.3, 0.6)
+    assert res.found and abs(res.strain - want) <= 0.05 + 1e-9  # one frame spacing
+    assert 0 < res.startup_strain <= 0.1 and res.startup_index >= 1
+
+
+def test_startup_rule_keeps_an_early_real_overshoot():
+    # no start-up spike: the elastic overshoot inside the first 5 % of the range is kept (no later rise)
+    g = np.linspace(0, 10, 2001)
+    s = (g / 0.3) * np.exp(1 - g / 0.3) + 0.3 * (1 - np.exp(-g))
+    res = stress_overshoot(g, s, smoothing="none")
+    assert res.found and abs(res.strain - 0.3) < 0.05 and res.startup_index == -1
+
+
+def test_explicit_startup_strain():
+    g = np.linspace(0, 3, 601)
+    s = _startup_curve(g)
+    res = stress_overshoot(g, s, smoothing="none", startup=0.2)
+    assert 0.3 < res.strain < 0.6
+    with pytest.raises(ValueError, match="startup"):
+        stress_overshoot(g, s, startup="first")

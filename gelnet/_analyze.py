@@ -84,6 +84,11 @@ class Analysis:
         Stage -> whether it came from the cache.
     notes : tuple of str
         Warnings raised inside the steps, recorded.
+    age : dict or None
+        For a trajectory of several frames: the gel's age at the analysed frame in units of its
+        percolation time (:func:`gelnet.topology.percolation_time` over the frames up to it):
+        ``percolation_time``, ``stable_time``, ``origin``, ``age`` and ``age_over_percolation``
+        (None when the trajectory does not percolate by then). None for a single frame.
     """
 
     bond_table: Any
@@ -104,6 +109,7 @@ class Analysis:
     timings: dict = field(default_factory=dict, repr=False)
     cached: dict = field(default_factory=dict, repr=False)
     notes: tuple = ()
+    age: dict | None = None
 
     @property
     def classes(self) -> list[str]:
@@ -183,6 +189,8 @@ class Analysis:
             if self.overshoot is not None:
                 y["overshoot"] = dict(self.overshoot)
             d["yielding"] = y
+        if self.age is not None:
+            d["age"] = dict(self.age)
         d["unavailable"] = dict(self.unavailable)
         d["params"] = _jsonable(self.params)
         d["timings"] = {k: float(v) for k, v in self.timings.items()}
@@ -586,6 +594,7 @@ def analyze(
             k = _check_index(frame, n_frames, "frame", func, what)
         t0 = time.perf_counter()
         fr = src[k] if src is not None else frames[k]
+        age = _gel_age(source, src, k, delta, notes) if src is not None and k > 0 else None
         stages.done("read", t0)
 
         if quench and not yielding:
@@ -703,7 +712,7 @@ def analyze(
         bond_table=table, overlaps=overlaps, composition=composition, ebc_ccdf=ccdf_df, modulus=modulus,
         modulus_by_class=by_class, clusters=cluster_info, yielding=ydict, overshoot=overshoot,
         unavailable=unavailable, frame=fr, network=net, frame_index=k, source=desc, params=params,
-        timings=stages.timings, cached=stages.cached, notes=tuple(notes),
+        timings=stages.timings, cached=stages.cached, notes=tuple(notes), age=age,
     )
 
 
@@ -778,26 +787,58 @@ def _modulus(fr, net, table, potential, store, digest, delta):
 _YIELD_TABLES = ("survival", "d2min", "fabric", "bond_strain", "stress")
 
 
+def _scene_file(source):
+    """The ``scene.toml`` that ``gelnet simulate`` writes beside its trajectory, or None."""
+    path = getattr(source, "path", source)
+    if isinstance(path, (str, os.PathLike)):
+        scene_file = Path(path).parent / "scene.toml"
+        if scene_file.is_file():
+            return scene_file
+    return None
+
+
+def _gel_age(source, src, k, delta, notes):
+    """Age of the gel at frame k in units of its percolation time (frames 0..k), or None if it has not percolated."""
+    from .topology import percolation_time
+
+    origin, why = None, "the first frame's time"
+    scene_file = _scene_file(source)
+    if scene_file is not None:
+        try:
+            from .sim import Scene
+
+            origin = float(Scene.from_toml(scene_file).protocol.equilibrate)
+            why = f"the end of equilibration in {scene_file}"
+        except Exception as exc:  # a damaged or foreign scene file: say so and fall back
+            notes.append(f"age: {scene_file} could not be read ({exc}); time counted from the first frame")
+    p = percolation_time(src, delta=delta, stop=k + 1, origin=origin)
+    t = float(p.table["time"].iloc[-1]) - p.origin
+    if not p.found:
+        notes.append(f"age: the trajectory does not percolate (3-D) up to frame {k} (age {t:g} from {why})")
+        return None
+    return {"percolation_time": p.time, "stable_time": p.stable_time, "origin": p.origin, "origin_from": why,
+            "age": t, "age_over_percolation": t / p.time if p.time > 0 else float("inf"),
+            "frames": int(len(p.table))}
+
+
 def _scene_break_threshold(source, delta):
     """(threshold, origin): 3/κ of the shear stage of the scene beside a simulated trajectory, else ``delta``.
 
     ``gelnet simulate`` writes ``scene.toml`` beside ``trajectory.gsd``; its shear stage's κ (or the
     gelation κ when the shear keeps it) sets the range of the potential the bonds were sheared with.
     """
-    path = getattr(source, "path", source)
-    if isinstance(path, (str, os.PathLike)):
-        scene_file = Path(path).parent / "scene.toml"
-        if scene_file.is_file():
-            try:
-                from .sim import Scene
+    scene_file = _scene_file(source)
+    if scene_file is not None:
+        try:
+            from .sim import Scene
 
-                scene = Scene.from_toml(scene_file)
-            except Exception as exc:  # a damaged or foreign scene file: say so and fall back
-                return delta, f"the contact delta; {scene_file} could not be read: {exc}"
-            shear = scene.protocol.shear
-            if shear is not None:
-                kappa = shear.kappa if shear.kappa else scene.interactions.kappa
-                return 3.0 / kappa, f"3/kappa of the shear stage in {scene_file}, kappa = {kappa:g}"
+            scene = Scene.from_toml(scene_file)
+        except Exception as exc:  # a damaged or foreign scene file: say so and fall back
+            return delta, f"the contact delta; {scene_file} could not be read: {exc}"
+        shear = scene.protocol.shear
+        if shear is not None:
+            kappa = shear.kappa if shear.kappa else scene.interactions.kappa
+            return 3.0 / kappa, f"3/kappa of the shear stage in {scene_file}, kappa = {kappa:g}"
     return delta, "the contact delta: no scene with a shear stage beside the trajectory"
 
 

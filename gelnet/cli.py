@@ -193,7 +193,7 @@ def _cmd_selftest(args) -> int:
 
 
 def _cmd_demo(args) -> int:
-    from . import _warmup, io
+    from . import _warmup
 
     out = Path(args.out)
     sim_out = out / "sim"
@@ -208,9 +208,9 @@ def _cmd_demo(args) -> int:
         if not trajs:
             print(f"gelnet demo: the simulation wrote no GSD trajectory under {sim_out}.", file=sys.stderr)
             return 1
-        frame = io.read_frame(trajs[-1], index=-1)
-        # the demo gel is a thermal frame: quench it so that the modulus split is the paper's athermal one
-        summary = analyze_frame(frame, out / "analysis", delta=args.delta, seed=0 if args.seed is None else args.seed,
+        # the last frame; the trajectory gives the gel's age in units of its percolation time. It is a
+        # thermal frame: quench it so that the modulus split is the paper's athermal one
+        summary = analyze_frame(trajs[-1], out / "analysis", delta=args.delta, seed=0 if args.seed is None else args.seed,
                                 quiet=args.quiet, quench=True)
     finally:
         if warmup is not None and warmup.poll() is None:

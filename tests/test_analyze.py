@@ -257,3 +257,18 @@ def test_yield_threshold_from_the_scene_beside_the_trajectory(tmp_path, shear_ka
             assert got == pytest.approx(broken.mean())
     # an explicit threshold wins
     assert gelnet.analyze(traj, yield_threshold=0.2, **options).params["yield_threshold"] == 0.2
+
+
+def test_age_in_units_of_the_percolation_time(tmp_path):
+    from helpers import lattice
+
+    sc = lattice(3)
+    scattered = sc.replace(positions=sc.positions * 1.5 % 10 - 5)
+    frames = [f.replace(time=10.0 * k + 5.0) for k, f in enumerate([scattered, scattered, sc, sc, sc])]
+    a = gelnet.analyze(frames, classes=("tetrahedra",), mechanics=False, cache=False, delta=0.01)
+    # percolates at the third frame: 20 after the first (origin); analysed at the last frame, 40 after it
+    assert a.age["percolation_time"] == 20.0 and a.age["age"] == 40.0 and a.age["age_over_percolation"] == 2.0
+    assert a.to_dict()["age"]["age_over_percolation"] == 2.0
+    young = gelnet.analyze(frames, frame=1, classes=("tetrahedra",), mechanics=False, cache=False, delta=0.01)
+    assert young.age is None and any("does not percolate" in n for n in young.notes)
+    assert gelnet.analyze(frames[2], classes=("tetrahedra",), mechanics=False, cache=False, delta=0.01).age is None

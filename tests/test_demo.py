@@ -21,6 +21,8 @@ def test_demo_end_to_end(tmp_path, monkeypatch):
     assert summary["largest_component_fraction"] > 0.9
     assert summary["classes"] == ["tetrahedra", "bipyramids", "ebc", "bridges"]
     assert summary["params"]["quench"] is True
+    # the gel's age in units of its percolation time, measured on the demo trajectory
+    assert summary["age"]["percolation_time"] > 0 and summary["age"]["age_over_percolation"] > 1
     # the demo simulates the demo scene itself (its own seed), i.e. the gel shipped as gelnet.datasets.demo_gel()
     import gelnet.sim as gs
 

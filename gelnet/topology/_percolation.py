@@ -164,7 +164,8 @@ def percolation_time(trajectory, *, delta: float = 0.05, origin: float | None = 
                          "largest_fraction": float(sizes.max()) / max(net.n_particles, 1),
                          "mean_coordination": 2.0 * net.n_bonds / max(net.n_particles, 1)})
     finally:
-        src.close()
+        if src is not trajectory:  # close only what was opened here
+            src.close()
     table = pd.DataFrame(rows)
     t = table["time"].to_numpy()
     t0 = float(t[0]) if origin is None else check_float(origin, "origin", func)

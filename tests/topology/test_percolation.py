@@ -6,14 +6,7 @@ import pytest
 
 import gelnet
 from gelnet.topology import contact_network, percolation_dimension, percolation_time
-
-
-def lattice(n_axes, L=10.0, a=1.0, box=None):
-    """Touching spheres along the first ``n_axes`` axes of a periodic cube (a simple-cubic line, sheet or crystal)."""
-    m = int(round(L / (2 * a)))
-    ranges = [np.arange(m) if d < n_axes else np.array([0]) for d in range(3)]
-    grid = np.stack(np.meshgrid(*ranges, indexing="ij"), axis=-1).reshape(-1, 3) * 2 * a - L / 2 + a
-    return gelnet.Frame(grid, a, box or gelnet.Box(L, L, L))
+from helpers import lattice
 
 
 @pytest.mark.parametrize("n_axes", [1, 2, 3])

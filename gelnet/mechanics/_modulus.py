@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._validation import check_choice, check_float, check_int
+from ..classes import table_masks
 from ..errors import GelnetWarning, InvalidInputError, NotConvergedError
 from ._elastic import _blocks, assemble_hessian, bond_terms, forces_from_terms, resolve_network, xi_vector
 from ._sparse import factorize
@@ -173,11 +174,6 @@ class ShearModulus:
         check_choice(statistic, "statistic", "ShearModulus.by_class", ("mean", "sum"))
         masks = class_masks(classes, self.per_bond)
         nb = len(self.per_bond)
-        any_mask = np.zeros(nb, dtype=bool)
-        for m in masks.values():
-            any_mask |= m
-        masks = dict(masks)
-        masks["other"] = ~any_mask
         ga = self.per_bond["G_A"].to_numpy()
         gna = self.per_bond["G_NA"].to_numpy()
         rows = []
@@ -238,15 +234,8 @@ def class_masks(classes, per_bond) -> dict:
                     "no i, j columns to match them."
                 )
             rows = np.arange(nb)
-        out = {}
-        if "in_tetrahedron" in tab:
-            out["tetrahedra"] = tab["in_tetrahedron"].to_numpy(dtype=bool)[rows]
-        if "high_ebc" in tab:
-            out["high_ebc"] = tab["high_ebc"].to_numpy(dtype=bool)[rows]
-        if "bridge" in tab:
-            br = tab["bridge"].astype(str).to_numpy()[rows]
-            out["SB"] = br == "SB"
-            out["MB"] = br == "MB"
+        # the registry's masks (one meaning of "other": in no registered class); the Fig. 3 rows
+        out = table_masks(tab, rows=rows, names=("tetrahedra", "high_ebc", "SB", "MB", "other"))
         if not out:
             raise InvalidInputError(
                 "The bond table given to ShearModulus.by_class has none of the class columns in_tetrahedron, high_ebc, bridge."
@@ -268,6 +257,8 @@ def class_masks(classes, per_bond) -> dict:
                 f"Got {m.dtype} of shape {m.shape} instead."
             )
         out[str(name)] = m
+    # a mapping of the caller's own classes: "other" is the bonds in none of them
+    out["other"] = ~np.logical_or.reduce(list(out.values())) if out else np.ones(nb, dtype=bool)
     return out
 
 

@@ -6,6 +6,7 @@ import importlib
 
 import numpy as np
 
+from ..classes import table_masks
 from .._validation import check_choice, check_float
 from ..errors import InvalidInputError, MissingDependencyError
 from ._centrality import edge_betweenness, top_fraction
@@ -168,25 +169,10 @@ def class_masks(table) -> dict:
 
     "all"; "tetrahedra" (``in_tetrahedron``); "bipyramids" (``in_bipyramid``);
     "high_ebc"; "SB", "MB" and "bridges" (SB or MB) from ``bridge``; "other": bonds in
-    none of tetrahedra, high_ebc and bridges (the grey class of Figs. 1f, 3, 4), given
-    whenever at least one of those columns exists.
+    none of the registered classes (the grey class of Figs. 1f, 3, 4), given whenever at
+    least one class column exists. One definition for all of gelnet: :mod:`gelnet.classes`.
     """
-    out = {"all": np.ones(len(table), dtype=bool)}
-    if "in_tetrahedron" in table:
-        out["tetrahedra"] = table["in_tetrahedron"].to_numpy(bool)
-    if "in_bipyramid" in table:
-        out["bipyramids"] = table["in_bipyramid"].to_numpy(bool)
-    if "high_ebc" in table:
-        out["high_ebc"] = table["high_ebc"].to_numpy(bool)
-    if "bridge" in table:
-        br = table["bridge"].astype(str).to_numpy()
-        out["SB"] = br == "SB"
-        out["MB"] = br == "MB"
-        out["bridges"] = out["SB"] | out["MB"]
-    parts = [out[k] for k in ("tetrahedra", "high_ebc", "bridges") if k in out]
-    if parts:
-        out["other"] = ~np.logical_or.reduce(parts)
-    return out
+    return table_masks(table)
 
 
 def _masks(table, classes):

@@ -6,14 +6,13 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from ..classes import ALL, COLUMNS, OTHER, REGISTRY, table_masks
 from ..errors import InvalidInputError
 
 __all__ = ["resolve_classes", "particle_classes", "TABLE_CLASSES"]
 
-#: Boolean bond-table columns and the class names they become.
-TABLE_CLASSES = {"high_ebc": "high_ebc", "in_tetrahedron": "tetrahedra", "in_bipyramid": "bipyramids"}
-#: Values of the bond table's ``bridge`` column that become classes.
-BRIDGE_CLASSES = ("SB", "MB")
+#: Boolean bond-table columns and the class names they become (from :mod:`gelnet.classes`).
+TABLE_CLASSES = {c.column: c.name for c in REGISTRY if c.value is None}
 
 
 def resolve_classes(classes, network, func: str) -> dict[str, np.ndarray]:
@@ -28,8 +27,8 @@ def resolve_classes(classes, network, func: str) -> dict[str, np.ndarray]:
       ``in_tetrahedron``, ``in_bipyramid`` become the classes ``"high_ebc"``,
       ``"tetrahedra"``, ``"bipyramids"``; the ``bridge`` column's "SB" and "MB" become
       classes ``"SB"`` and ``"MB"``; any other boolean column becomes a class of its
-      own name; ``"other"`` collects the bonds in none of those (the paper's grey
-      class). Rows are matched to the network's bonds by (i, j); bonds missing from
+      own name; ``"other"`` collects the bonds in none of the registered classes
+      (the paper's grey class; :mod:`gelnet.classes`, the same meaning everywhere). Rows are matched to the network's bonds by (i, j); bonds missing from
       the table are in no class but "all".
     """
     nb = network.n_bonds
@@ -51,27 +50,23 @@ def resolve_classes(classes, network, func: str) -> dict[str, np.ndarray]:
                 f"network (first: i={int(table['i'].iloc[bad])}, j={int(table['j'].iloc[bad])}). Build the table from "
                 "the reference frame's network (same delta), or pass network=."
             )
-        named = np.zeros(nb, dtype=bool)
         in_table = np.zeros(nb, dtype=bool)
         in_table[bid] = True
-        for col in table.columns:
-            if col in ("i", "j"):
+        # the registry's classes ("bridges" is reported by its parts SB and MB here)
+        for name, mrow in table_masks(table, unions=False).items():
+            if name == ALL:
                 continue
-            values = table[col]
-            if col == "bridge":
-                text = values.astype(str).to_numpy()
-                for name in BRIDGE_CLASSES:
-                    m = np.zeros(nb, dtype=bool)
-                    m[bid] = text == name
-                    out[name] = m
-                    named |= m
-            elif values.dtype == bool:
+            m = np.zeros(nb, dtype=bool)
+            m[bid] = mrow
+            out[name] = m & in_table
+        # any other boolean column is a class of its own name (it does not change "other")
+        for col in table.columns:
+            if col not in ("i", "j") and col not in COLUMNS and table[col].dtype == bool:
                 m = np.zeros(nb, dtype=bool)
-                m[bid] = values.to_numpy(dtype=bool)
-                name = TABLE_CLASSES.get(col, col)
-                out[name] = m
-                named |= m
-        out["other"] = in_table & ~named
+                m[bid] = table[col].to_numpy(dtype=bool)
+                out[str(col)] = m
+        if OTHER in out:  # move "other" last
+            out[OTHER] = out.pop(OTHER)
         return out
     if isinstance(classes, Mapping):
         for name, mask in classes.items():

@@ -138,7 +138,7 @@ def test_bond_table_classes():
          "in_tetrahedron": [False, True, False], "bridge": pd.Categorical(["SB", "none", "none"])}
     )
     cls = resolve_classes(table, net, "test")
-    assert list(cls) == ["all", "high_ebc", "tetrahedra", "SB", "MB", "other"]
+    assert list(cls) == ["all", "tetrahedra", "high_ebc", "SB", "MB", "other"]  # the registry order
     np.testing.assert_array_equal(cls["high_ebc"], [False, False, True])
     np.testing.assert_array_equal(cls["SB"], [False, False, True])
     np.testing.assert_array_equal(cls["tetrahedra"], [True, False, False])

@@ -28,6 +28,7 @@ import numpy as np
 from ._atomic import write_table, write_text
 from ._cache import Cache, file_digest, frame_digest, resolve_cache
 from ._validation import check_choice, check_float, check_int
+from .classes import FIGURE_CLASSES, figure_columns
 from ._version import __version__
 from .errors import FrameIndexError, InvalidInputError, MissingDependencyError
 from .frame import Frame
@@ -676,7 +677,7 @@ def analyze(
         composition = topology.class_composition(table)
         ccdf_df = None
         if "ebc" in table:
-            want = {k2: m for k2, m in masks.items() if k2 in ("all", "tetrahedra", "high_ebc", "SB", "MB", "other")}
+            want = {k2: m for k2, m in masks.items() if k2 in ("all", *FIGURE_CLASSES, "other")}
             ccdf_df = topology.ccdf(table["ebc"].to_numpy(), want)
 
         ydict, overshoot = {}, None
@@ -860,7 +861,7 @@ def _yielding(src, n_frames, ref, net, table, fr, fdigest, store, d2min_cutoff, 
             raise FrameIndexError(f"The 'yield_frames' parameter of analyze must index the {n_frames} frames.")
     if d2min_cutoff is None:
         d2min_cutoff = 5.0 * float(np.median(fr.radii))
-    cls_table = table[[c for c in ("i", "j", "in_tetrahedron", "high_ebc", "bridge") if c in table]]
+    cls_table = table[[c for c in ("i", "j", *figure_columns()) if c in table]]
     if cls_table.shape[1] == 2:
         cls_table = None
     key = None

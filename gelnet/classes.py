@@ -5,8 +5,9 @@ Every part of gelnet that turns a bond table into per-class masks (the summaries
 :func:`table_masks`, so a class means the same everywhere, and **"other"** — the paper's grey class —
 is always *the bonds in none of the registered classes present in the table*.
 
-To add a bond class: compute its column in :func:`gelnet.topology.bond_table` and add one
-:class:`BondClass` line to :data:`REGISTRY` (docs/design.md shows a worked example).
+To add a bond class: compute its column in :func:`gelnet.topology.bond_table`, add one
+:class:`BondClass` line to :data:`REGISTRY`, and its name to :data:`FIGURE_CLASSES` if the per-class
+figures should show it (docs/design.md shows a worked example).
 """
 
 from __future__ import annotations
@@ -15,7 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["BondClass", "REGISTRY", "UNIONS", "ALL", "OTHER", "class_names", "table_masks"]
+__all__ = ["BondClass", "REGISTRY", "UNIONS", "FIGURE_CLASSES", "ALL", "OTHER", "class_names", "figure_columns",
+           "table_masks"]
 
 #: Name of the class holding every bond (always reported first).
 ALL = "all"
@@ -67,9 +69,18 @@ REGISTRY: tuple[BondClass, ...] = (
 #: Unions reported beside their parts (name -> registered class names).
 UNIONS: dict[str, tuple[str, ...]] = {"bridges": ("SB", "MB")}
 
+#: The classes of the paper's per-class figures and tables (Figs. 1f, 3, 4 and S1): the rows of the modulus split,
+#: the classes the yielding tables follow, the EBC CCDF and the report's curves ("all" and "other" beside them).
+FIGURE_CLASSES: tuple[str, ...] = ("tetrahedra", "high_ebc", "SB", "MB")
+
 _BY_NAME = {c.name: c for c in REGISTRY}
 #: bond-table columns of the registry (a column may mark several classes)
 COLUMNS = tuple(dict.fromkeys(c.column for c in REGISTRY))
+
+
+def figure_columns() -> tuple[str, ...]:
+    """The bond-table columns that mark :data:`FIGURE_CLASSES`."""
+    return tuple(dict.fromkeys(_BY_NAME[n].column for n in FIGURE_CLASSES))
 
 
 def class_names(*, unions: bool = True) -> tuple[str, ...]:

@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._validation import check_choice, check_float, check_int
-from ..classes import table_masks
+from ..classes import FIGURE_CLASSES, table_masks
 from ..errors import GelnetWarning, InvalidInputError, NotConvergedError
 from ._elastic import _blocks, assemble_hessian, bond_terms, forces_from_terms, resolve_network, xi_vector
 from ._sparse import factorize
@@ -235,7 +235,7 @@ def class_masks(classes, per_bond) -> dict:
                 )
             rows = np.arange(nb)
         # the registry's masks (one meaning of "other": in no registered class); the Fig. 3 rows
-        out = table_masks(tab, rows=rows, names=("tetrahedra", "high_ebc", "SB", "MB", "other"))
+        out = table_masks(tab, rows=rows, names=(*FIGURE_CLASSES, "other"))
         if not out:
             raise InvalidInputError(
                 "The bond table given to ShearModulus.by_class has none of the class columns in_tetrahedron, high_ebc, bridge."

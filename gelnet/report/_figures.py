@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from ..classes import FIGURE_CLASSES
 from ..errors import InvalidInputError, MissingDependencyError
 
 __all__ = ["Run", "Figure", "ReportResult", "load_run", "plot_overlaps", "plot_ebc_ccdf", "plot_composition",
@@ -182,7 +183,7 @@ def plot_overlaps(runs) -> Figure:
 
 
 # ---------------------------------------------------------------------------- Fig. 1f
-def plot_ebc_ccdf(runs, *, classes=("tetrahedra", "high_ebc", "SB", "MB", "other", "all")) -> Figure:
+def plot_ebc_ccdf(runs, *, classes=(*FIGURE_CLASSES, "other", "all")) -> Figure:
     """Fig. 1f: CCDF of the EBC (÷ n_bonds) per class, log-log, one panel per system.
 
     Data: columns system, class, value, ccdf, n. Within a class the CCDF is non-increasing
@@ -218,7 +219,7 @@ def plot_ebc_ccdf(runs, *, classes=("tetrahedra", "high_ebc", "SB", "MB", "other
 
 
 # ---------------------------------------------------------------------------- Fig. 2
-def plot_composition(runs, *, classes=("all", "tetrahedra", "high_ebc", "SB", "MB", "other")) -> Figure:
+def plot_composition(runs, *, classes=("all", *FIGURE_CLASSES, "other")) -> Figure:
     """Fig. 2: composition of each class by bond kind (SS / SL / LL), stacked bars summing to 1.
 
     Data: columns system, class, kind, count, fraction (fractions of a non-empty class sum to 1).
@@ -290,7 +291,7 @@ def plot_moduli(runs) -> Figure:
 
 
 # ---------------------------------------------------------------------------- Fig. 4
-def plot_yielding(runs, *, classes=("tetrahedra", "high_ebc", "SB", "MB", "other", "all")) -> Figure:
+def plot_yielding(runs, *, classes=(*FIGURE_CLASSES, "other", "all")) -> Figure:
     """Fig. 4: (top) stress-strain with the overshoot marked and the cumulative broken fraction
     per class; (bottom) mean D²min per class vs strain. One column per system.
 
@@ -360,7 +361,7 @@ def plot_yielding(runs, *, classes=("tetrahedra", "high_ebc", "SB", "MB", "other
 
 
 # ---------------------------------------------------------------------------- Fig. S1
-def plot_fabric(runs, *, classes=("tetrahedra", "high_ebc", "SB", "MB", "other", "all")) -> Figure:
+def plot_fabric(runs, *, classes=(*FIGURE_CLASSES, "other", "all")) -> Figure:
     """Fig. S1: shear component of the fabric tensor a_xy and mean bond strain per class vs strain.
 
     Data: tidy columns system, quantity ("a_xy", "bond_strain"), class, strain, value.

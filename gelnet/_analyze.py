@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from ._atomic import write_table, write_text
+from ._atomic import atomic_directory, check_output_dir, write_table, write_text
 from ._cache import Cache, file_digest, frame_digest, resolve_cache
 from ._validation import check_choice, check_float, check_int
 from ._version import __version__
@@ -35,6 +35,10 @@ from .frame import Frame
 __all__ = ["Analysis", "analyze", "analyze_frames", "analyze_many", "distributed_edge_betweenness", "CLASSES"]
 
 CLASSES = ("tetrahedra", "bipyramids", "ebc", "bridges")
+#: Names of the files :meth:`Analysis.write` may write (an earlier output holding only these is replaced).
+OUTPUT_FILES = ("bonds.csv", "bonds.parquet", "summary.json", "labels.gsd", "overlaps.csv", "composition.csv",
+                "ebc_ccdf.csv", "modulus_by_class.csv", "survival.csv", "d2min.csv", "fabric.csv", "bond_strain.csv",
+                "stress.csv")
 _COLUMN_ORDER = ("i", "j", "kind", "h", "in_tetrahedron", "in_bipyramid", "ebc", "high_ebc", "cluster_i", "cluster_j",
                  "bridge", "G_A", "G_NA")
 
@@ -198,34 +202,42 @@ class Analysis:
         labels.gsd (the frame with per-particle and per-bond labels for OVITO, via
         :func:`gelnet.io.write_gsd`), and the tables behind the figures: overlaps.csv,
         composition.csv, ebc_ccdf.csv, modulus_by_class.csv, and for yielding
-        survival.csv, d2min.csv, fabric.csv, bond_strain.csv, stress.csv.
+        survival.csv, d2min.csv, fabric.csv, bond_strain.csv, stress.csv; and manifest.json (every file's size
+        and SHA-256, written last).
+
+        The directory is all-or-nothing (:func:`gelnet._atomic.atomic_directory`): the files are written into a
+        hidden sibling directory that replaces ``out`` only when complete, so an interrupted write leaves the
+        earlier output (or none), never a partial directory or a mix of two runs. ``out`` may be absent, empty,
+        or an earlier output of this method; anything else raises :class:`~gelnet.errors.OutputError` before
+        anything is written.
         """
         out = Path(out)
-        out.mkdir(parents=True, exist_ok=True)
-        paths = {}
-        write_table(self.bond_table, out / "bonds.csv")
-        paths["bonds.csv"] = out / "bonds.csv"
-        if parquet:
-            try:
-                write_table(self.bond_table, out / "bonds.parquet")
-                paths["bonds.parquet"] = out / "bonds.parquet"
-            except ImportError as exc:  # pyarrow missing
-                warnings.warn(f"bonds.parquet not written: {exc}", stacklevel=2)
-        tables = {"overlaps": self.overlaps, "composition": self.composition, "ebc_ccdf": self.ebc_ccdf,
-                  "modulus_by_class": self.modulus_by_class, **self.yielding}
-        for name, df in tables.items():
-            if df is not None:
-                write_table(df, out / f"{name}.csv")
-                paths[f"{name}.csv"] = out / f"{name}.csv"
-        if gsd:
-            from .io import write_gsd
+        check_output_dir(out, owned=OUTPUT_FILES)
+        names = []
+        with atomic_directory(out, writer="gelnet analyze") as tmp:
+            write_table(self.bond_table, tmp / "bonds.csv")
+            names.append("bonds.csv")
+            if parquet:
+                try:
+                    write_table(self.bond_table, tmp / "bonds.parquet")
+                    names.append("bonds.parquet")
+                except ImportError as exc:  # pyarrow missing
+                    warnings.warn(f"bonds.parquet not written: {exc}", stacklevel=2)
+            tables = {"overlaps": self.overlaps, "composition": self.composition, "ebc_ccdf": self.ebc_ccdf,
+                      "modulus_by_class": self.modulus_by_class, **self.yielding}
+            for name, df in tables.items():
+                if df is not None:
+                    write_table(df, tmp / f"{name}.csv")
+                    names.append(f"{name}.csv")
+            if gsd:
+                from .io import write_gsd
 
-            write_gsd(out / "labels.gsd", self.frame, particle_properties=self.particle_labels(),
-                      bond_properties=self.bond_table.drop(columns=["i", "j"]), network=self.network)
-            paths["labels.gsd"] = out / "labels.gsd"
-        write_text(out / "summary.json", json.dumps(self.to_dict(), indent=2, default=str))
-        paths["summary.json"] = out / "summary.json"
-        return paths
+                write_gsd(tmp / "labels.gsd", self.frame, particle_properties=self.particle_labels(),
+                          bond_properties=self.bond_table.drop(columns=["i", "j"]), network=self.network)
+                names.append("labels.gsd")
+            write_text(tmp / "summary.json", json.dumps(self.to_dict(), indent=2, default=str))
+            names.append("summary.json")
+        return {n: out / n for n in names}
 
     def __repr__(self) -> str:
         return (f"Analysis(source={self.source!r}, frame={self.frame_index}, n_particles={self.frame.n_particles}, "
@@ -277,11 +289,10 @@ def _resolve_source(source, func, open_options):
     if isinstance(source, Frame):
         return None, [source], "<Frame>", None
     if isinstance(source, (str, os.PathLike)):
+        from .io._registry import check_input_file
+
         p = Path(source)
-        if not p.exists():
-            raise FileNotFoundError(f"No such file: '{p}'")
-        if p.is_dir():
-            raise IsADirectoryError(f"'{p}' is a directory, not a trajectory file")
+        check_input_file(p)
         src = as_source(source, func, open_options=open_options)
         return src, None, str(source), file_digest(p)
     src = as_source(source, func, open_options=open_options)
@@ -347,7 +358,8 @@ def _cluster_labels(net, cache, digest, seed, cluster_options, progress, delta):
     cacheable = isinstance(seed, (int, np.integer)) and not isinstance(seed, bool)
     key = cache.key("clusters", input=digest, params={"delta": delta, "seed": int(seed) if cacheable else None,
                                                        "options": opts})
-    hit = cache.get(key) if cacheable else None
+    hit = cache.get(key, check=lambda a: a["labels"].shape == (net.n_particles,) and
+                    all(n in a for n in ("k", "k_bic", "bic", "notes"))) if cacheable else None
     if hit is not None:
         info = {"k": int(hit["k"]), "k_bic": int(hit["k_bic"]), "bic": hit["bic"].tolist()}
         return hit["labels"], info, True, [str(s) for s in hit["notes"]]
@@ -603,7 +615,8 @@ def analyze(
             cacheable = ebc_k is None or (isinstance(seed, (int, np.integer)) and not isinstance(seed, bool))
             key = store.key("ebc", input=digest, params={"delta": delta, "k": ebc_k,
                                                          "seed": None if ebc_k is None else int(seed) if cacheable else None})
-            hit = store.get(key) if cacheable else None
+            hit = store.get(key, check=lambda a: a["raw"].shape == (net.n_bonds,)
+                            and bool(np.all(np.isfinite(a["raw"])))) if cacheable else None
             if hit is not None:
                 raw = hit["raw"]
             else:
@@ -700,7 +713,8 @@ def _quench(fr, potential, store):
 
     pot = Morse() if potential is None else potential
     key = store.key("quench", input=frame_digest(fr), params={"potential": pot})
-    hit = store.get(key)
+    hit = store.get(key, check=lambda a: a["positions"].shape == fr.positions.shape and "note" in a
+                    and bool(np.all(np.isfinite(a["positions"]))))
     if hit is not None:
         return fr.replace(positions=hit["positions"]), str(hit["note"]), True
     res = minimize(fr, potential=pot)
@@ -724,7 +738,14 @@ def _modulus(fr, net, table, potential, store, digest, delta):
 
     pot = Morse() if potential is None else potential
     key = store.key("modulus", input=digest, params={"delta": delta, "potential": pot})
-    hit = store.get(key)
+
+    def fits(a):
+        pb = _arrays_to_df(a, "per_bond")
+        return (len(pb) == net.n_bonds and a["displacement"].shape[0] == fr.n_particles and "notes" in a
+                and all(f"diag:{f.name}" in a for f in dataclasses.fields(ModulusDiagnostics))
+                and all(n in a for n in ("G_A", "G_NA", "G", "sigma_yy", "G_A_full", "G_full", "volume", "xi")))
+
+    hit = store.get(key, check=fits)
     notes = []
     if hit is not None:
         per_bond = _arrays_to_df(hit, "per_bond")
@@ -793,7 +814,8 @@ def _yielding(src, n_frames, ref, net, table, fr, fdigest, store, d2min_cutoff, 
                                                            "table": frame_digest(fr) + str(
                                                                [] if cls_table is None else
                                                                [cls_table[c].astype(str).tolist() for c in cls_table])})
-        hit = store.get(key)
+        hit = store.get(key, check=lambda a: [_arrays_to_df(a, n) for n in _YIELD_TABLES if f"{n}:__order__" in a]
+                        is not None and "unavailable" in a and "notes" in a)
         if hit is not None:
             out = {n: _arrays_to_df(hit, n) for n in _YIELD_TABLES if f"{n}:__order__" in hit}
             over = json.loads(str(hit["overshoot"])) if "overshoot" in hit else None
@@ -923,8 +945,10 @@ def analyze_many(
     if options.get("cache", True) is True:
         options["cache"] = str(resolve_cache(True, func).path)
     for s in sources:
-        if isinstance(s, (str, os.PathLike)) and not Path(s).exists():
-            raise FileNotFoundError(f"No such file: '{s}'")
+        if isinstance(s, (str, os.PathLike)):
+            from .io._registry import check_input_file
+
+            check_input_file(s)
     bar = None
     if progress:
         from tqdm.auto import tqdm

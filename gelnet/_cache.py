@@ -13,6 +13,12 @@ Writes are atomic: the entry goes to a temporary file in the cache directory, th
 ``os.replace`` moves it into place, so concurrent writers (dask workers, several shells)
 never leave a half-written entry and readers never see one.
 
+Each entry stores the SHA-256 of its own content (``__sha256__``), checked on load. A damaged
+entry (truncated or garbled file, content that does not match its digest, arrays that do not
+fit the input) is a miss: one :class:`~gelnet.errors.CacheWarning` names the file, the step is
+recomputed and the entry overwritten. A cache directory that cannot be written gives one
+warning and the run goes on uncached.
+
 The directory is, in order: the ``path`` given, ``$GELNET_CACHE_DIR``, or
 ``~/.cache/gelnet``. ``cache=False`` disables caching.
 """
@@ -22,16 +28,16 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import tempfile
+import warnings
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ._version import __version__
-from .errors import InvalidInputError
+from .errors import CacheWarning, InvalidInputError
 
-__all__ = ["Cache", "default_cache_dir", "frame_digest", "file_digest", "resolve_cache"]
+__all__ = ["Cache", "default_cache_dir", "frame_digest", "file_digest", "resolve_cache", "content_digest"]
 
 
 def default_cache_dir() -> Path:
@@ -59,6 +65,28 @@ def file_digest(path) -> str:
     p = Path(path).resolve()
     st = p.stat()
     return hashlib.sha256(json.dumps([str(p), st.st_size, st.st_mtime_ns]).encode()).hexdigest()
+
+
+_DIGEST = "__sha256__"
+_WARNED: set = set()
+
+
+def _warn_once(what, message: str) -> None:
+    key = str(what)
+    if key in _WARNED:
+        return
+    _WARNED.add(key)
+    warnings.warn(message, CacheWarning, stacklevel=3)
+
+
+def content_digest(arrays: dict) -> str:
+    """SHA-256 of a cache entry's content: every array's name, dtype, shape and bytes, in name order (hex)."""
+    h = hashlib.sha256()
+    for name in sorted(arrays):
+        a = np.ascontiguousarray(arrays[name])
+        h.update(json.dumps([name, a.dtype.str, list(a.shape)]).encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
 
 
 def _canonical(obj: Any):
@@ -122,33 +150,74 @@ class Cache:
     def _file(self, key: str) -> Path:
         return self.path / f"{key}.npz"
 
-    def get(self, key: str) -> dict | None:
-        """The stored arrays of ``key`` (name -> ndarray), or None when absent, disabled or unreadable."""
+    def get(self, key: str, *, check=None) -> dict | None:
+        """The stored arrays of ``key`` (name -> ndarray), or None when absent, disabled or damaged.
+
+        Parameters
+        ----------
+        key : str
+            From :meth:`key`.
+        check : callable, optional
+            ``check(arrays) -> bool``: the caller's test that the entry fits its input (keys present, array
+            lengths). An entry that fails it counts as damaged.
+
+        Notes
+        -----
+        A damaged entry (unreadable, truncated or garbled ``.npz``, content that does not match its stored
+        SHA-256 digest, an entry without a digest, or one that fails ``check``) is a miss: a
+        :class:`~gelnet.errors.CacheWarning` naming the file is issued once per file and process, and the
+        caller's :meth:`put` of the recomputed result overwrites it.
+        """
         if not self.enabled:
             return None
         f = self._file(key)
-        if not f.exists():
+        if not f.is_file():
             return None
+        reason = None
         try:
             with np.load(f, allow_pickle=False) as data:
-                return {k: data[k] for k in data.files}
-        except (OSError, ValueError, EOFError):  # a damaged entry is a miss; the next put replaces it
-            return None
+                arrays = {k: data[k] for k in data.files}
+        except Exception as exc:  # noqa: BLE001 - zipfile, zlib, numpy and OS errors all mean "damaged"
+            reason = f"unreadable ({type(exc).__name__}: {' '.join(str(exc).split())[:120]})"
+        else:
+            stored = arrays.pop(_DIGEST, None)
+            if stored is None:
+                reason = "it has no content digest"
+            elif str(stored) != content_digest(arrays):
+                reason = "its content does not match its digest"
+            elif check is not None:
+                try:
+                    ok = bool(check(arrays))
+                except (KeyError, IndexError, ValueError, TypeError):
+                    ok = False
+                if not ok:
+                    reason = "its arrays do not fit the input (missing keys or wrong lengths)"
+        if reason is None:
+            return arrays
+        _warn_once(f, f"The cache entry '{f}' is damaged ({reason}); it is recomputed and overwritten.")
+        return None
 
     def put(self, key: str, arrays: dict) -> None:
-        """Store name -> array (numbers, bools or strings) atomically under ``key``."""
+        """Store name -> array (numbers, bools or strings) atomically under ``key``, with a content digest.
+
+        A cache directory that cannot be created or written gives one
+        :class:`~gelnet.errors.CacheWarning` and disables this cache (the run goes on uncached).
+        """
         if not self.enabled:
             return
-        self.path.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=self.path, prefix=f".{key}.", suffix=".tmp.npz")
+        from ._atomic import atomic_path
+
+        arrays = {k: np.asarray(v) for k, v in arrays.items()}
         try:
-            with os.fdopen(fd, "wb") as fh:
-                np.savez(fh, **{k: np.asarray(v) for k, v in arrays.items()})
-            os.replace(tmp, self._file(key))
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
+            self.path.mkdir(parents=True, exist_ok=True)
+            with atomic_path(self._file(key), suffix=".tmp.npz") as tmp:
+                with open(tmp, "wb") as fh:
+                    np.savez(fh, **arrays, **{_DIGEST: np.array(content_digest(arrays))})
+        except OSError as exc:
+            self.enabled = False
+            _warn_once(self.path, f"The cache directory '{self.path}' cannot be written ({type(exc).__name__}: "
+                                  f"{exc.strerror or exc}); running uncached. Pass --cache DIR (or cache=) with a "
+                                  f"writable directory, or --no-cache.")
 
     def clear(self) -> int:
         """Remove every entry; returns how many were removed."""

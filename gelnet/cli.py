@@ -12,8 +12,10 @@ Subcommands:
 - ``gelnet selftest [--engine embedded|lammps|hoomd] [--quick]``: an engine's pair forces against the CM-DPD
   formulas and a small gel run (exit 0 pass, 1 fail, 2 engine not available).
 
-Exit codes: 0 success, 1 a gelnet error (bad input, unreadable file; one line on
-stderr), 2 bad command-line usage.
+Exit codes: 0 success, 1 a gelnet error (bad input, unreadable file, unusable destination; one line on
+stderr, never a traceback), 2 bad command-line usage, 130 interrupted (Ctrl-C; one line on stderr).
+Every destination (``--out``) is checked before any work; output directories are all-or-nothing
+(:func:`gelnet._atomic.atomic_directory`).
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ import sys
 import time
 from pathlib import Path
 
-from ._atomic import write_table
+from ._atomic import check_output_dir, check_output_file, write_table
 from ._version import __version__
 
 __all__ = ["main"]
@@ -82,6 +84,8 @@ def _cmd_info(args) -> int:
 def _cmd_contacts(args) -> int:
     from .topology import contact_network
 
+    if args.out:
+        check_output_file(args.out, table=True)
     frame = _read(args)
     t0 = time.perf_counter()
     net = contact_network(frame, delta=args.delta)
@@ -133,8 +137,10 @@ def _cache_arg(args):
 def _cmd_analyze(args) -> int:
     from ._analyze import analyze
 
+    from ._analyze import OUTPUT_FILES
+
     classes = _parse_classes(args.classes)
-    out = Path(args.out)
+    out = check_output_dir(Path(args.out), owned=OUTPUT_FILES)
     opts = _reader_options(args)
     fmt = opts.pop("format", None)
     if fmt:
@@ -168,7 +174,9 @@ def _cmd_analyze(args) -> int:
 
 def _cmd_report(args) -> int:
     from .report import render
+    from .report._figures import REPORT_FILES, REPORT_SUFFIXES
 
+    check_output_dir(Path(args.out), owned=REPORT_FILES, owned_suffixes=REPORT_SUFFIXES)
     res = render(args.dirs, args.out, labels=args.labels.split(",") if args.labels else None)
     _say(args, f"wrote {len(res.figures)} figures and {res.html} ({', '.join(res.figures)})")
     if res.missing:
@@ -195,8 +203,15 @@ def _cmd_selftest(args) -> int:
 def _cmd_demo(args) -> int:
     from . import io
 
+    from ._analyze import OUTPUT_FILES
+
     out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        check_output_dir(out)  # raises: an existing file
     sim_out = out / "sim"
+    if sim_out.exists() and not sim_out.is_dir():
+        check_output_dir(sim_out)
+    check_output_dir(out / "analysis", owned=OUTPUT_FILES)
     seed = [] if args.seed is None else ["--seed", str(args.seed)]
     rc = _cmd_simulate(args, ["--scene", "demo", "--out", str(sim_out), *seed, "--resume"] + (["--quiet"] if args.quiet else []))
     if rc:
@@ -300,13 +315,36 @@ def main(argv: list[str] | None = None) -> int:
         handler = (lambda h: (lambda: h(args)))(handler)
     try:
         return handler()
-    except (GelnetError, FileNotFoundError, IsADirectoryError, PermissionError) as exc:
-        name = type(exc).__name__
-        print(f"gelnet {args.command}: {name}: {exc}", file=sys.stderr)
+    except (GelnetError, OSError) as exc:
+        # OSError: a missing file, a full disk, a permission denied -- one line, never a traceback
+        print(f"gelnet {args.command}: {type(exc).__name__}: {_one_line(exc)}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
-        print("gelnet: interrupted", file=sys.stderr)
+        print(f"gelnet {args.command}: interrupted (Ctrl-C); outputs are all-or-nothing, so nothing half-written "
+              f"is left: rerun the same command to finish.", file=sys.stderr)
         return 130
+    except SystemError as exc:
+        # numba's dispatcher turns a Ctrl-C that lands inside a compiled kernel into a SystemError chained to
+        # the KeyboardInterrupt
+        if _interrupted(exc):
+            print(f"gelnet {args.command}: interrupted (Ctrl-C); rerun the same command to finish.", file=sys.stderr)
+            return 130
+        raise
+
+
+def _one_line(exc) -> str:
+    return " ".join(str(exc).split())
+
+
+def _interrupted(exc) -> bool:
+    """Whether ``exc`` is, or was caused by, a KeyboardInterrupt (numba wraps one in a SystemError)."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -16,10 +16,15 @@ __all__ = [
     "UnknownFormatError",
     "MissingDependencyError",
     "CorruptFileError",
+    "MissingFileError",
+    "NotAFileError",
+    "OutputError",
     "FrameIndexError",
     "NotConvergedError",
     "GelnetWarning",
     "OverlapWarning",
+    "CacheWarning",
+    "ForceBalanceWarning",
 ]
 
 
@@ -51,6 +56,19 @@ class CorruptFileError(GelnetError, OSError):
     """A file exists but cannot be read: truncated, corrupt or not of the stated format."""
 
 
+class MissingFileError(GelnetError, FileNotFoundError):
+    """An input path does not exist."""
+
+
+class NotAFileError(GelnetError, IsADirectoryError):
+    """An input path is a directory where a file is needed."""
+
+
+class OutputError(GelnetError, OSError):
+    """An output destination cannot take the result: a file where a directory is needed (or the reverse), a
+    suffix gelnet cannot write, a folder that cannot be created or written. Raised before any work is done."""
+
+
 class FrameIndexError(GelnetError, IndexError):
     """A frame index is outside the trajectory (``traj[i]`` with i >= len(traj) or i < -len(traj))."""
 
@@ -65,3 +83,11 @@ class GelnetWarning(UserWarning):
 
 class OverlapWarning(GelnetWarning):
     """Particles overlap by more than half their summed radii (h < -(a_i + a_j)/2)."""
+
+
+class CacheWarning(GelnetWarning):
+    """A cache entry was damaged (and is recomputed) or the cache directory cannot be written (the run goes on uncached)."""
+
+
+class ForceBalanceWarning(GelnetWarning):
+    """A frame is far from force balance, so a modulus computed on it as it is is not the athermal modulus."""

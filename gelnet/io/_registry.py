@@ -8,9 +8,9 @@ import os
 from dataclasses import dataclass
 from typing import Any, Callable
 
-from ..errors import InvalidInputError, MissingDependencyError, UnknownFormatError
+from ..errors import InvalidInputError, MissingDependencyError, MissingFileError, NotAFileError, UnknownFormatError
 
-__all__ = ["register_reader", "known_formats", "detect_format", "get_reader", "ReaderSpec", "require"]
+__all__ = ["register_reader", "known_formats", "detect_format", "get_reader", "ReaderSpec", "require", "check_input_file"]
 
 ENTRY_POINT_GROUP = "gelnet.readers"
 _SNIFF_BYTES = 4096
@@ -171,8 +171,7 @@ def detect_format(path) -> str:
     """
     _load_entry_points()
     path = os.fspath(path)
-    if not os.path.exists(path):
-        raise FileNotFoundError(f"gelnet.io.open: no such file: {path!r}")
+    check_input_file(path)
     head = b""
     if os.path.isfile(path):
         with builtins.open(path, "rb") as fh:
@@ -190,6 +189,17 @@ def detect_format(path) -> str:
             if suffix in spec.extensions:
                 return spec.name
     raise _unknown(f"Cannot tell the format of {path!r} from its content or its extension.")
+
+
+def check_input_file(path) -> None:
+    """MissingFileError when ``path`` does not exist, NotAFileError when it is a directory."""
+    path = os.fspath(path)
+    if not os.path.exists(path):
+        raise MissingFileError(f"No such file: {path!r}. Check the path (relative paths start in {os.getcwd()!r}).")
+    if os.path.isdir(path):
+        raise NotAFileError(
+            f"{path!r} is a directory, not a trajectory or table file: give a file inside it (e.g. its .gsd)."
+        )
 
 
 def require(module: str, package: str, feature: str):

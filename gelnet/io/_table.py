@@ -14,7 +14,7 @@ import numpy as np
 
 from .._validation import check_float
 from ..box import Box
-from ..errors import EmptyNetworkError, InvalidInputError
+from ..errors import CorruptFileError, EmptyNetworkError, InvalidInputError
 from ..frame import Frame
 from ._common import resolve_box, resolve_radius, type_table
 from ._registry import register_reader, require
@@ -40,12 +40,32 @@ def _sniff_parquet(head: bytes) -> bool:
     return head[:4] == _PARQUET_MAGIC
 
 
+def _leading_comments(path: str, limit: int = 10_000) -> int:
+    """Number of lines at the top of a text file that start with ``#`` (comment lines before the header)."""
+    n = 0
+    with __import__("builtins").open(path, "rb") as fh:
+        for line in fh:
+            if n >= limit or not line.lstrip().startswith(b"#"):
+                break
+            n += 1
+    return n
+
+
 def read_table(path, *, sep=None, **read_kwargs):
     """Read a CSV (``,``), TSV (tab), whitespace-separated or parquet file into a DataFrame.
 
     The separator follows the suffix (.csv: comma, .tsv/.tab: tab, .txt/.dat: runs of
     whitespace, anything else: sniffed by pandas) unless ``sep=`` is given; parquet
-    needs pyarrow.
+    needs pyarrow. Lines starting with ``#`` before the header are skipped (comment
+    blocks written by microscope software).
+
+    Raises
+    ------
+    EmptyNetworkError
+        The file is empty (0 bytes, or comments only).
+    CorruptFileError
+        The file cannot be parsed as a table (ragged rows, binary data, a truncated
+        parquet file).
     """
     import pandas as pd
 
@@ -55,12 +75,49 @@ def read_table(path, *, sep=None, **read_kwargs):
     suffix = path.rsplit(".", 1)[-1].lower() if "." in os.path.basename(path) else ""
     if head == _PARQUET_MAGIC or suffix in ("parquet", "pq"):
         require("pyarrow", "pyarrow", "Reading parquet tables")
-        return pd.read_parquet(path, **read_kwargs)
+        if not head:
+            raise EmptyNetworkError(f"The table file {path!r} is empty (0 bytes); it holds no frames. Re-export it.")
+        try:
+            return pd.read_parquet(path, **read_kwargs)
+        except (OSError, ValueError, TypeError) as exc:
+            raise CorruptFileError(
+                f"Could not read {path!r} as a parquet table ({type(exc).__name__}: {_first_line(exc)}): the file is "
+                f"truncated or not parquet. Re-export it, or pass format= if it is another format."
+            ) from None
+    if not head:
+        raise EmptyNetworkError(f"The table file {path!r} is empty (0 bytes); it holds no frames. Re-export it.")
+    kwargs = dict(read_kwargs)
+    if "skiprows" not in kwargs and "comment" not in kwargs:
+        n_comments = _leading_comments(path)
+        if n_comments:
+            kwargs["skiprows"] = n_comments
     if sep is None:
         sep = {"csv": ",", "tsv": "\t", "tab": "\t", "txt": r"\s+", "dat": r"\s+"}.get(suffix)
+    try:
         if sep is None:
-            return pd.read_csv(path, sep=None, engine="python", **read_kwargs)
-    return pd.read_csv(path, sep=sep, **read_kwargs)
+            return pd.read_csv(path, sep=None, engine="python", **kwargs)
+        return pd.read_csv(path, sep=sep, **kwargs)
+    except pd.errors.EmptyDataError:
+        raise EmptyNetworkError(
+            f"The table file {path!r} has no header and no rows (only blank or '#' comment lines); it holds no frames."
+        ) from None
+    except (pd.errors.ParserError, UnicodeDecodeError, ValueError, _csv_error()) as exc:
+        raise CorruptFileError(
+            f"Could not parse {path!r} as a {'table' if sep is None else repr(sep) + '-separated table'} "
+            f"({type(exc).__name__}: {_first_line(exc)}). Check the separator (pass sep=) or that the file is "
+            f"a text table at all."
+        ) from None
+
+
+def _csv_error():
+    import csv
+
+    return csv.Error
+
+
+def _first_line(exc) -> str:
+    text = str(exc).strip().splitlines()
+    return text[0] if text else ""
 
 
 def _find_columns(df, columns) -> dict[str, str]:
@@ -104,18 +161,61 @@ def _find_columns(df, columns) -> dict[str, str]:
     return mapping
 
 
-def _scale(scale) -> np.ndarray:
+#: Bounds of ``scale=`` and ``radius_scale=``: voxel sizes from fm to Pm in any unit are plausible; values outside
+#: are typos (1e300) that would overflow or underflow the positions.
+SCALE_RANGE = (1e-15, 1e15)
+
+
+def _scale(scale, name: str = "scale") -> np.ndarray:
+    lo, hi = SCALE_RANGE
     if scale is None:
         return np.ones(3)
     if isinstance(scale, numbers.Real) and not isinstance(scale, bool):
-        return np.full(3, check_float(scale, "scale", "the table reader", low=0.0, low_inclusive=False))
-    arr = np.asarray(scale, dtype=np.float64)
-    if arr.shape != (3,) or not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+        return np.full(3, check_float(scale, name, "the table reader", low=lo, high=hi))
+    try:
+        arr = np.asarray(scale, dtype=np.float64)
+    except (TypeError, ValueError):
+        arr = np.full(1, np.nan)
+    if arr.shape != (3,) or not np.all(np.isfinite(arr)) or np.any(arr < lo) or np.any(arr > hi):
         raise InvalidInputError(
-            f"The 'scale' parameter of the table reader must be a float > 0 or three floats > 0 (voxel size along "
-            f"x, y, z). Got {scale!r} instead."
+            f"The {name!r} parameter of the table reader must be a float or three floats in [{lo:g}, {hi:g}] (voxel "
+            f"size along x, y, z). Got {scale!r} instead."
         )
     return arr
+
+
+def _scaled(values: np.ndarray, factor, what: str) -> np.ndarray:
+    """``values * factor`` or InvalidInputError when the product overflows or underflows."""
+    with np.errstate(over="ignore", under="ignore"):
+        out = values * factor
+    if not np.all(np.isfinite(out)):
+        raise InvalidInputError(
+            f"Multiplying the table's {what} by the scale overflows float64 (largest |value| "
+            f"{np.abs(values).max():.3g}, scale {np.max(factor):.3g}). Check scale= and the file's units."
+        )
+    nonzero = values != 0
+    if np.any(nonzero & (np.abs(out) < np.finfo(np.float64).tiny)):
+        raise InvalidInputError(
+            f"Multiplying the table's {what} by the scale underflows float64 to 0 (smallest |value| "
+            f"{np.abs(values[nonzero]).min():.3g}, scale {np.min(factor):.3g}). Check scale= and the file's units."
+        )
+    return out
+
+
+_NUMERIC_KINDS = "iuf"
+
+
+def _check_dtype(df, column: str, field: str) -> None:
+    """Refuse columns whose dtype pandas would silently turn into numbers (dates, bools, complex, categories)."""
+    dtype = df[column].dtype
+    kind = getattr(dtype, "kind", "O")
+    if kind in _NUMERIC_KINDS or kind in "OSU" or str(dtype) in ("string", "str"):
+        return
+    raise InvalidInputError(
+        f"The table column {column!r} ({field}) has dtype {dtype}, not numbers: gelnet will not convert "
+        f"{'dates' if kind in 'mM' else 'booleans' if kind == 'b' else str(dtype)} into {field} values. Pick the "
+        f"right column with columns={{{field!r}: ...}} or convert it to numbers first."
+    )
 
 
 class _Table:
@@ -128,6 +228,9 @@ class _Table:
             raise EmptyNetworkError(f"The table has no rows, so it holds no frames. Columns found: {[str(c) for c in df.columns]}.")
         cols = _find_columns(df, columns)
         self.columns = cols
+        for field in ("x", "y", "z", "frame", "id", "radius", "time"):
+            if field in cols and not (field == "radius" and radius is not None):
+                _check_dtype(df, cols[field], field)
         # TrackMate CSV exports repeat the header as 3 extra rows (names, short names, units): drop
         # leading rows whose positions are not numbers
         xyz = np.stack([pd.to_numeric(df[cols[a]], errors="coerce").to_numpy(dtype=np.float64) for a in "xyz"], axis=1)
@@ -148,7 +251,7 @@ class _Table:
                 f"The table has {bad.size} rows with NaN, infinite or non-numeric coordinates in columns "
                 f"{[cols[a] for a in 'xyz']} (first rows: {rows}). Drop or repair them before reading."
             )
-        self.positions = xyz * _scale(scale)
+        self.positions = _scaled(xyz, _scale(scale), "positions")
 
         def numeric(field, dtype=np.float64):
             values = pd.to_numeric(df[cols[field]], errors="coerce").to_numpy(dtype=np.float64)
@@ -158,7 +261,21 @@ class _Table:
                     f"The table column {cols[field]!r} ({field}) has {nbad.size} missing or non-numeric values "
                     f"(first rows: {df.index[nbad[:5]].tolist()}). Drop those rows or pick another column with columns=."
                 )
-            return values.astype(dtype) if dtype is not np.float64 else values
+            if dtype is not np.float64:
+                frac = np.flatnonzero(values != np.round(values))
+                if frac.size:
+                    raise InvalidInputError(
+                        f"The table column {cols[field]!r} ({field}) must hold integers, but {frac.size} values are not "
+                        f"(first: {values[frac[0]]!r} in row {df.index[frac[0]]!r}); rounding them would silently merge "
+                        f"{'frames' if field == 'frame' else 'particles'}. Pick the right column with columns=."
+                    )
+                if np.any(np.abs(values) > 2.0**53):
+                    raise InvalidInputError(
+                        f"The table column {cols[field]!r} ({field}) has values beyond 2**53, which float64 cannot "
+                        f"hold as exact integers. Pick the right column with columns=."
+                    )
+                return values.astype(dtype)
+            return values
 
         n = len(df)
         self.frame_values = numeric("frame", np.int64) if "frame" in cols else np.zeros(n, dtype=np.int64)
@@ -183,7 +300,7 @@ class _Table:
                     f"{[str(c) for c in df.columns]}. Pass radius= (a float, or a mapping type name -> radius) or "
                     f"columns={{'radius': ...}}.{hint}"
                 )
-            radii = numeric("radius") * check_float(radius_scale, "radius_scale", "the table reader", low=0.0, low_inclusive=False)
+            radii = _scaled(numeric("radius"), _scale(radius_scale, "radius_scale")[0], "radii")
         self.radii = radii
         self.box = resolve_box(box, "the table reader")
         if self.box is None:

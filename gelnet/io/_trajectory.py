@@ -10,7 +10,7 @@ import numpy as np
 
 from ..errors import FrameIndexError, InvalidInputError
 from ..frame import Frame
-from ._registry import detect_format, get_reader
+from ._registry import check_input_file, detect_format, get_reader
 
 __all__ = ["Trajectory", "open", "read_frame"]
 
@@ -219,9 +219,8 @@ def read_frame(path, index: int = -1, format: str | None = None, **options) -> F
 def _resolve_source(path, format):
     if isinstance(path, (str, os.PathLike)):
         source = os.fspath(path)
+        check_input_file(source)
         fmt = format if format is not None else detect_format(source)
-        if format is not None and not os.path.exists(source):
-            raise FileNotFoundError(f"gelnet.io.open: no such file: {source!r}")
         return fmt, source
     mod = type(path).__module__ or ""
     if format is None:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import tempfile
 from collections.abc import Mapping, Sequence
 
 import numpy as np
@@ -129,8 +128,9 @@ def write_gsd(
     ----------
     path : str or os.PathLike
         Output file. Written atomically: to a temporary file in the same directory,
-        then moved over ``path`` with ``os.replace``, so a crash never leaves a
-        half-written file under that name.
+        then moved over ``path`` with ``os.replace`` (:func:`gelnet._atomic.atomic_path`, the
+        writer of every gelnet output), so a crash never leaves a half-written file under
+        that name; the file gets the permissions of a plain ``open()`` (0666 less the umask).
     frames : Frame or iterable of Frame
     particle_properties : mapping name -> (N, ...) array, DataFrame, or a sequence of them (one per frame), keyword-only
         Written as ``log/particles/<name>`` (OVITO shows them as particle properties).
@@ -183,13 +183,11 @@ def write_gsd(
     any_images = any(f.images is not None for f in frames)
     any_vel = any(f.velocities is not None for f in frames)
 
-    path = os.fspath(path)
-    directory = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix="." + os.path.basename(path) + ".", suffix=".tmp", dir=directory)
-    os.close(fd)
-    try:
+    from .._atomic import _fault_point, atomic_path
+
+    with atomic_path(os.fspath(path)) as tmp:
         with fl.open(
-            name=tmp,
+            name=os.fspath(tmp),
             mode="w",
             application=f"gelnet {__version__} (gsd {version.version})",
             schema="hoomd",
@@ -197,12 +195,8 @@ def write_gsd(
             schema_version=[2, 0] if precision == "double" else [1, 4],
         ) as out:
             for k, frame in enumerate(frames):
+                _fault_point(f"gsd frame {k}")
                 _write_frame(out, k, frame, pprops[k], bprops[k], nets[k], logs[k], bond_types, ftype, any_images, any_vel)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
 
 
 def _write_frame(out, k, frame: Frame, pprops, bprops, net, log, bond_types, ftype, any_images, any_vel):

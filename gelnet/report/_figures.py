@@ -11,7 +11,8 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import InvalidInputError, MissingDependencyError
+from .._atomic import atomic_directory, atomic_path, check_manifest, check_output_dir, write_table, write_text
+from ..errors import CorruptFileError, InvalidInputError, MissingDependencyError, MissingFileError
 
 __all__ = ["Run", "Figure", "ReportResult", "load_run", "plot_overlaps", "plot_ebc_ccdf", "plot_composition",
            "plot_moduli", "plot_yielding", "plot_fabric", "render"]
@@ -44,10 +45,8 @@ class Figure:
 
     def save(self, path, *, dpi: int = 120) -> Path:
         path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f".{path.name}.tmp.png")
-        self.figure.savefig(tmp, dpi=dpi)
-        os.replace(tmp, path)
+        with atomic_path(path, suffix=".tmp.png") as tmp:
+            self.figure.savefig(tmp, dpi=dpi)
         return path
 
 
@@ -75,8 +74,9 @@ def _matplotlib():
 def load_run(source, *, label: str | None = None) -> Run:
     """Load a ``gelnet analyze`` output directory (or wrap an :class:`gelnet.Analysis`).
 
-    Raises FileNotFoundError for a missing directory and InvalidInputError for a directory
-    without summary.json.
+    Raises MissingFileError (a FileNotFoundError) for a missing directory, InvalidInputError for a
+    directory without summary.json, and CorruptFileError for a directory whose ``manifest.json``
+    does not match its files (an incomplete or modified output).
     """
     import pandas as pd
 
@@ -89,12 +89,16 @@ def load_run(source, *, label: str | None = None) -> Run:
         return Run(label or Path(source.source).stem or "system", source.to_dict(), tables, None)
     p = Path(source)
     if not p.exists():
-        raise FileNotFoundError(f"No such analysis directory: '{p}'")
+        raise MissingFileError(f"No such analysis directory: '{p}'. Run `gelnet analyze TRAJ --out {p}` first.")
     if not p.is_dir() or not (p / "summary.json").is_file():
         raise InvalidInputError(
             f"'{p}' is not a gelnet analyze output directory (no summary.json); run `gelnet analyze TRAJ --out {p}` first."
         )
-    summary = json.loads((p / "summary.json").read_text())
+    check_manifest(p)
+    try:
+        summary = json.loads((p / "summary.json").read_text())
+    except (ValueError, UnicodeDecodeError) as exc:
+        raise CorruptFileError(f"'{p / 'summary.json'}' is damaged ({exc}). Rerun gelnet analyze with --out {p}.") from None
     tables = {}
     for name in _TABLES:
         f = p / f"{name}.csv"
@@ -402,6 +406,9 @@ def plot_fabric(runs, *, classes=("tetrahedra", "high_ebc", "SB", "MB", "other",
 
 
 # ---------------------------------------------------------------------------- report
+#: What :func:`render` writes (an earlier report holding only these is replaced as a whole).
+REPORT_FILES = ("index.html",)
+REPORT_SUFFIXES = (".png", ".csv")
 _PLOTS = (plot_overlaps, plot_ebc_ccdf, plot_composition, plot_moduli, plot_yielding, plot_fabric)
 _SUMMARY_KEYS = ("particles", "bonds", "mean_coordination", "largest_component_fraction", "fraction_in_tetrahedron",
                  "fraction_in_bipyramid", "fraction_high_ebc", "bridges_SB", "bridges_MB")
@@ -430,27 +437,25 @@ def render(dirs, out, *, labels=None, dpi: int = 120) -> ReportResult:
     dirs = list(dirs)
     if labels is not None and len(labels) != len(dirs):
         raise InvalidInputError(f"render got {len(labels)} labels for {len(dirs)} runs.")
+    out = check_output_dir(Path(out), owned=REPORT_FILES, owned_suffixes=REPORT_SUFFIXES)
     runs = [load_run(d, label=None if labels is None else labels[k]) for k, d in enumerate(dirs)]
     runs = _distinct(runs)
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     figures, data, missing, titles = {}, {}, {}, {}
-    for plot in _PLOTS:
-        name = plot.__name__
-        try:
-            fig = plot(runs)
-        except InvalidInputError as exc:
-            missing[name.removeprefix("plot_")] = str(exc)
-            continue
-        figures[fig.name] = fig.save(out / f"{fig.name}.png", dpi=dpi)
-        fig.data.to_csv(out / f"{fig.name}.csv", index=False)
-        data[fig.name] = fig.data
-        titles[fig.name] = fig.title
-    page = out / "index.html"
-    tmp = out / ".index.html.tmp"
-    tmp.write_text(_html(runs, figures, titles, missing))
-    os.replace(tmp, page)
-    return ReportResult(figures, data, page, missing)
+    with atomic_directory(out, writer="gelnet report") as tmp:
+        for plot in _PLOTS:
+            name = plot.__name__
+            try:
+                fig = plot(runs)
+            except InvalidInputError as exc:
+                missing[name.removeprefix("plot_")] = str(exc)
+                continue
+            fig.save(tmp / f"{fig.name}.png", dpi=dpi)
+            figures[fig.name] = out / f"{fig.name}.png"
+            write_table(fig.data, tmp / f"{fig.name}.csv")
+            data[fig.name] = fig.data
+            titles[fig.name] = fig.title
+        write_text(tmp / "index.html", _html(runs, figures, titles, missing))
+    return ReportResult(figures, data, out / "index.html", missing)
 
 
 def _fmt(v):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 __all__ = ["main_simulate"]
 
@@ -39,7 +40,8 @@ def main_simulate(argv: list[str] | None = None) -> int:
     Loads the scene (``--scene``), applies ``--seed``/``--engine``, runs it with progress and ETA on
     stderr (unless ``--quiet``), then prints a summary of the last frame (colloids, mean coordination,
     percolation) and the output paths on stdout. Exit status 0 on success, 2 on a usage or scene
-    error, 1 when the run fails.
+    error, 1 when the run fails, 130 on Ctrl-C (one line on stderr; the last checkpoint stays valid, so
+    ``--resume`` continues the run).
     """
     from ..errors import GelnetError
     from ._engine import run
@@ -68,8 +70,22 @@ def main_simulate(argv: list[str] | None = None) -> int:
                   f"{' / '.join(e for e, o in _ENGINE_OPTIONS.items() if wrong[0] in o)} engine, not of {engine!r}.",
                   file=sys.stderr)
             return 2
-        result = run(scene, engine=args.engine, out=args.out, resume=args.resume, progress=not args.quiet,
-                     engine_options=opts or None)
+        try:
+            result = run(scene, engine=args.engine, out=args.out, resume=args.resume, progress=not args.quiet,
+                         engine_options=opts or None)
+        except (KeyboardInterrupt, SystemError) as exc:
+            # a Ctrl-C that lands inside a numba kernel comes out as a SystemError chained to the KeyboardInterrupt
+            if not _interrupted(exc):
+                raise
+            from ._engine import CHECKPOINT, _default_out
+
+            out = _default_out(scene) if args.out is None else args.out
+            has_ck = (Path(out) / CHECKPOINT).is_file()
+            print(f"gelnet simulate: interrupted (Ctrl-C). "
+                  + (f"The checkpoint in {out} is valid: continue with gelnet simulate --scene {args.scene} --out "
+                     f"{out} --resume." if has_ck else f"No checkpoint was written yet; start again."),
+                  file=sys.stderr)
+            return 130
     except GelnetError as exc:
         print(f"gelnet simulate: error: {exc}", file=sys.stderr)
         return 2 if isinstance(exc, ValueError) else 1
@@ -83,6 +99,17 @@ def main_simulate(argv: list[str] | None = None) -> int:
                   f"percolates: {'yes' if summary.percolates else 'no'} ({summary.percolation_dimension}-D)")
         print(f"trajectory: {result.trajectory}\nlog: {result.log}\nscene: {result.scene_file}")
     return 0
+
+
+def _interrupted(exc) -> bool:
+    """Whether ``exc`` is, or was caused by, a KeyboardInterrupt."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False
 
 
 def _summary(result):

@@ -164,6 +164,28 @@ def frame_from_gsd(
     )
 
 
+#: How far (in box lengths, along each periodic box vector) a GSD position may lie outside the box. HOOMD keeps
+#: positions inside the box (images count the crossings); unwrapped writers stray a few boxes; a garbled file
+#: gives |x| ~ 1e34.
+MAX_BOXES_OUTSIDE = 100.0
+
+
+def _check_inside_box(frame: Frame, where: str) -> None:
+    """CorruptFileError when positions lie absurdly far outside a periodic box (garbled positions or box)."""
+    if not frame.n_particles or not any(frame.box.periodic):
+        return
+    with np.errstate(all="ignore"):
+        s = np.abs(frame.box.fractional(frame.positions))[:, list(np.flatnonzero(frame.box.periodic))]
+    worst = float(np.max(s)) if s.size else 0.0
+    if not np.isfinite(worst) or worst > MAX_BOXES_OUTSIDE + 0.5:
+        k = int(np.argmax(np.max(s, axis=1))) if np.isfinite(worst) else int(np.flatnonzero(~np.all(np.isfinite(s), axis=1))[0])
+        raise CorruptFileError(
+            f"{where} has particles far outside its box (particle {k} at {frame.positions[k].tolist()}, "
+            f"{worst:.3g} box lengths from the centre; box {frame.box.to_hoomd()}): the positions or the box are "
+            f"garbled. Restore the file, or pass box= with the right box."
+        )
+
+
 @register_reader("gsd", extensions=("gsd",), sniff=_sniff_gsd)
 class GSDReader:
     """Reader of HOOMD-schema GSD files (``gelnet.io.open(path, format="gsd")``).
@@ -235,14 +257,57 @@ class GSDReader:
         except (RuntimeError, ValueError, OSError) as exc:
             raise CorruptFileError(f"Frame {index} of GSD file {self.path!r} could not be read: {exc}.") from exc
 
+    def _n(self, index: int) -> int:
+        f = self._traj.file
+        src = index if f.chunk_exists(frame=index, name="particles/N") else 0
+        if not f.chunk_exists(frame=src, name="particles/N"):
+            return 0
+        return int(np.asarray(f.read_chunk(frame=src, name="particles/N")).ravel()[0])
+
+    def _stored(self, index: int, name: str) -> str:
+        """Where frame ``index`` gets chunk ``name``: "own", "frame 0" (gsd's substitution, valid for the same
+        particle count), "default" (gsd's default because frame 0 has another count) or "absent"."""
+        f = self._traj.file
+        if f.chunk_exists(frame=index, name=name):
+            return "own"
+        if not f.chunk_exists(frame=0, name=name):
+            return "absent"
+        return "frame 0" if index == 0 or self._n(index) == self._n(0) else "default"
+
     def read_frame(self, index: int) -> Frame:
         g = self._read_gsd(index)
-        # gsd fills absent chunks with defaults; look at the file to know what is really there
-        if not self._has(index, "particles/image"):
+        index = index % max(len(self), 1)
+        # gsd fills absent chunks with defaults (or frame 0's data); look at the file to know what is really there
+        where = {name: self._stored(index, f"particles/{name}") for name in
+                 ("position", "typeid", "diameter", "image", "velocity")}
+        n, n0 = self._n(index), self._n(0)
+        if where["position"] in ("default", "absent") and n:
+            raise CorruptFileError(
+                f"Frame {index} of GSD file {self.path!r} has {n} particles but no positions of its own"
+                + (f" (frame 0 has {n0} particles, so gsd would report zeros)" if where["position"] == "default" else "")
+                + ": the file is incomplete. Re-write it with positions in every frame."
+            )
+        if where["typeid"] == "default" and len(g.particles.types or ()) > 1:
+            raise CorruptFileError(
+                f"Frame {index} of GSD file {self.path!r} has {n} particles (frame 0: {n0}) and no typeid of its own, "
+                f"so gsd would give every particle type {g.particles.types[0]!r}: the types are not stored. Re-write "
+                f"the file with particles/typeid in every frame whose particle count changes."
+            )
+        if where["diameter"] == "default" and self._options["radius"] is None:
+            raise InvalidInputError(
+                f"Frame {index} of GSD file {self.path!r} has {n} particles (frame 0: {n0}) and no diameters of its own; "
+                f"frame 0's diameters do not apply and gsd would report its default 1.0, but gelnet never guesses "
+                f"radii. Pass radius= (a float, or a mapping type name -> radius), or re-write the file with "
+                f"particles/diameter in every frame."
+            )
+        if where["image"] in ("default", "absent"):
             g.particles.image = None
-        if not self._has(index, "particles/velocity"):
+        if where["velocity"] in ("default", "absent"):
             g.particles.velocity = None
-        return frame_from_gsd(g, has_diameter=self._has(index, "particles/diameter"), **self._options)
+        frame = frame_from_gsd(g, has_diameter=where["diameter"] in ("own", "frame 0"), **self._options)
+        if self._options["box"] is None:
+            _check_inside_box(frame, f"Frame {index} of GSD file {self.path!r}")
+        return frame
 
     def frame_log(self, index: int) -> dict:
         g = self._read_gsd(index)

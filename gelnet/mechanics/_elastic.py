@@ -30,7 +30,7 @@ import numpy as np
 from .._validation import check_float
 from ..errors import EmptyNetworkError, InvalidInputError
 from ..frame import as_frame, require_particles
-from ._potentials import check_potential
+from ._potentials import check_potential, finite_derivatives
 
 __all__ = ["BondTerms", "bond_terms", "hessian", "affine_force_field", "born_modulus", "resolve_network"]
 
@@ -111,7 +111,7 @@ def bond_terms(frame, i, j, potential) -> BondTerms:
     n = vec / r[:, None]
     ai, aj = frame.radii[i], frame.radii[j]
     h = r - ai - aj
-    U, dU, d2U = (np.asarray(x, dtype=np.float64) for x in potential.derivatives(h, ai, aj))
+    U, dU, d2U = finite_derivatives(potential, h, ai, aj, i, j, "gelnet.mechanics")
     return BondTerms(i, j, vec, r, n, h, U, dU, d2U, float(frame.box.volume))
 
 

@@ -12,7 +12,7 @@ from ..errors import InvalidInputError, NotConvergedError
 from ..frame import as_frame, require_particles
 from ._newton import newton_polish
 from ._sparse import factorize
-from ._potentials import PairPotential, SumPotential, check_potential
+from ._potentials import PairPotential, SumPotential, check_potential, finite_derivatives
 
 __all__ = ["minimize", "MinimizeResult", "lowest_eigenvalues"]
 
@@ -326,6 +326,13 @@ def minimize(
             return _forces_numpy(xx, i, j, radii, box, total)
 
     x = np.array(frame.unwrapped_positions if frame.images is not None else frame.positions, dtype=np.float64)
+    # a deep overlap in a stiff potential overflows float64 (Morse: exp(2 kappa |h|)); refuse it before FIRE
+    # turns it into NaN positions
+    pi0, pj0 = fixed_pairs if fixed_pairs is not None else _pairs(x, box, radii, rng)
+    if len(pi0):
+        vec0 = box.minimum_image(x[pj0] - x[pi0])
+        h0 = np.sqrt(np.einsum("bk,bk->b", vec0, vec0)) - radii[pi0] - radii[pj0]
+        finite_derivatives(total, h0, radii[pi0], radii[pj0], pi0, pj0, func)
     v = np.zeros_like(x)
     f = np.zeros_like(x)
     state = np.array([dt_max / 10.0, _FIRE["alpha0"], 0.0, 0.0])
@@ -383,8 +390,32 @@ def minimize(
             if status != 2:
                 return int(status), float(energy), float(fnow)
 
+    def unjam():
+        """Capped steepest descent while forces are too large for FIRE (deep overlaps in a stiff potential).
+
+        FIRE's velocity norms overflow float64 once forces pass ~1e100; far below that its first steps are
+        already dominated by ``max_move``. Each step moves the particle with the largest force component by
+        ``max_move`` along its force (the others proportionally), until max|F_ik| <= 1e6 f_scale."""
+        f_big = 1e6 * kmax * (rng if rng else 0.1 * float(radii.min())) / 6.0
+        while state[3] < max_steps:
+            pi, pj = fixed_pairs if fixed_pairs is not None else build_pairs(x)
+            with np.errstate(over="ignore", invalid="ignore"):
+                fx, _ = force_energy(x, pi, pj)
+            fm = float(np.abs(fx).max()) if fx.size else 0.0  # the largest component: |F|^2 may overflow
+            if not np.isfinite(fm):
+                raise InvalidInputError(
+                    f"{func}: the forces overflow float64 at the start (deep overlaps in {total!r}). Separate the "
+                    f"particles first (minimize under a softer potential, e.g. Morse(kappa=10)) or check the radii."
+                )
+            if fm <= f_big:
+                return
+            x[:] += (max_move / fm) * fx
+            state[3] += 1
+            counts["rebuilds"] += fixed_pairs is None
+
     def stages():
         n_newton = 0
+        unjam()
         if polish is None:
             status, energy, fnow = fire(fmax)
             converged = status == 1
@@ -441,6 +472,11 @@ def minimize(
         raise NotConvergedError(
             f"minimize did not converge in {n_steps} FIRE steps and {n_newton} Newton steps: max force {fnow:.3g} > "
             f"fmax={fmax:g}. Raise max_steps, loosen fmax, or pass check=False to get the last configuration."
+        )
+    if not np.all(np.isfinite(x)):
+        raise NotConvergedError(
+            f"minimize diverged: positions became non-finite after {int(state[3])} FIRE steps (max force {fnow:.3g}). "
+            f"Pass a smaller dt= or max_move=, or pre-relax overlapping particles under a softer potential."
         )
     wrapped, shifts = box.wrap(x, return_images=True)
     images = None if frame.images is None else shifts

@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._validation import check_choice, check_float, check_int
-from ..errors import GelnetWarning, InvalidInputError, NotConvergedError
+from ..errors import ForceBalanceWarning, GelnetWarning, InvalidInputError, NotConvergedError
 from ._elastic import _blocks, assemble_hessian, bond_terms, forces_from_terms, resolve_network, xi_vector
 from ._sparse import factorize
 
@@ -328,6 +328,11 @@ def _project_translations(v, labels):
     return v
 
 
+#: Largest net force, relative to the bonds' force scale (median U'' x median radius), that shear_modulus takes as
+#: force balance without a ForceBalanceWarning (a quenched demo gel: 1e-12; the raw thermal one: 3e-2).
+FORCE_BALANCE_TOL = 1e-4
+
+
 def shear_modulus(
     frame,
     *,
@@ -400,6 +405,11 @@ def shear_modulus(
 
     Warns
     -----
+    ForceBalanceWarning
+        When the frame is far from force balance: the largest net force exceeds
+        ``FORCE_BALANCE_TOL`` (1e-4) times the bonds' force scale (median contact stiffness
+        U''(h=0) times the median radius), or G < -1e-4 G_A (impossible at a stable minimum). A thermal or perturbed
+        frame must be minimised first.
     GelnetWarning
         When the true residual stays above ``max(1e3 tol, 1e-6)``: Xi has weight on
         (near-)zero modes of H, which happens away from force balance or at a saddle.
@@ -447,7 +457,7 @@ def shear_modulus(
     c = t.c
     xi = xi_vector(t, n)
     forces = forces_from_terms(t, n)
-    max_force = float(np.sqrt((forces**2).sum(axis=1)).max())
+    max_force = _max_norm(forces)
 
     order, core_bonds, deg = prune_dangling(i, j, n)
     touched = np.zeros(n, dtype=bool)
@@ -487,6 +497,26 @@ def shear_modulus(
     g_na_b = c * np.einsum("bk,bk->b", t.n, u[j] - u[i]) / V
     born_b = t.born / V
     stress_b = t.stress_yy / V
+    # force balance: the net force against the bonds' force scale (contact stiffness x particle size; taken at
+    # h = 0, not at the frame's gaps, which a deep overlap makes arbitrarily stiff)
+    with np.errstate(all="ignore"):
+        stiff = np.abs(np.asarray(potential.derivatives(np.zeros(len(i)), frame.radii[i], frame.radii[j])[2],
+                                  dtype=np.float64))
+    stiff = stiff[np.isfinite(stiff) & (stiff > 0)]
+    if not stiff.size:
+        stiff = np.abs(t.d2U[t.d2U != 0])
+    f_ref = float(np.median(stiff)) * float(np.median(frame.radii)) if stiff.size else 0.0
+    imbalance = max_force / f_ref if f_ref > 0 else 0.0
+    G_total = float(born_b.sum() - g_na_b.sum())
+    if imbalance > FORCE_BALANCE_TOL or G_total < -1e-4 * abs(float(born_b.sum())):
+        warnings.warn(
+            f"shear_modulus: the frame is far from force balance (max net force {max_force:.3g} = {imbalance:.2g} x "
+            f"the bonds' force scale {f_ref:.3g}; G = {G_total:.4g}{', negative' if G_total < 0 else ''}), so G is "
+            "not the athermal modulus of a minimum. Minimise it first (gelnet.mechanics.minimize; gelnet analyze "
+            "--quench).",
+            ForceBalanceWarning,
+            stacklevel=2,
+        )
     if residual > max(1e3 * tol, 1e-6):
         warnings.warn(
             f"shear_modulus: the non-affine solve left a relative residual {residual:.3g} (max net force "
@@ -536,6 +566,16 @@ def shear_modulus(
     if classes is not None:
         object.__setattr__(res, "classes", res.by_class(classes))
     return res
+
+
+def _max_norm(v) -> float:
+    """Largest row norm of (n, 3) ``v`` without overflowing where |v|^2 would (forces of deep overlaps)."""
+    if not len(v):
+        return 0.0
+    m = np.abs(v).max(axis=1)
+    scale = np.where(m > 0, m, 1.0)
+    with np.errstate(over="ignore"):
+        return float((m * np.sqrt(((v / scale[:, None]) ** 2).sum(axis=1))).max())
 
 
 def _subterms(t, mask):

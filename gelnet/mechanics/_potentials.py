@@ -248,6 +248,24 @@ class SumPotential(PairPotential):
         return " + ".join(repr(p) for p in self.parts)
 
 
+def finite_derivatives(potential, h, ai, aj, i, j, func: str):
+    """``potential.derivatives(h, ai, aj)`` as float64 arrays, or InvalidInputError naming the first pair whose
+    energy or derivatives overflow float64 (a deep overlap in a stiff potential: Morse's exp(2 kappa |h|))."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        U, dU, d2U = (np.asarray(x, dtype=np.float64) for x in potential.derivatives(h, ai, aj))
+        bad = ~(np.isfinite(U) & np.isfinite(dU) & np.isfinite(d2U))
+    if np.any(bad):
+        k = int(np.flatnonzero(bad)[0])
+        hk = float(np.asarray(h, dtype=np.float64).ravel()[k]) if np.ndim(h) else float(h)
+        raise InvalidInputError(
+            f"{func}: pair ({int(np.ravel(i)[k])}, {int(np.ravel(j)[k])}) overlaps by h = {hk:.4g}, where {potential!r} "
+            f"overflows float64 ({int(bad.sum())} such pair(s)); the frame is far outside the potential's range. "
+            f"Separate the particles first (minimize under a softer potential, e.g. Morse(kappa=10), then this "
+            f"one) or check the radii and units."
+        )
+    return U, dU, d2U
+
+
 def check_potential(potential, func: str) -> PairPotential:
     if not isinstance(potential, PairPotential):
         raise InvalidInputError(

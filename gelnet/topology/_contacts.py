@@ -17,6 +17,26 @@ __all__ = ["contact_network"]
 _METHODS = ("auto", "cell", "kdtree", "brute")
 
 
+def _check_resolution(positions, delta: float, a_min: float, func: str) -> None:
+    """InvalidInputError when float64 cannot resolve gaps of ``delta`` at the frame's largest coordinate.
+
+    A separation computed from coordinates of magnitude X carries an error of a few ulp(X); it must stay far
+    below the threshold scale (delta, or the smallest radius for delta = 0), else bonds are silently wrong.
+    """
+    if not len(positions):
+        return
+    big = float(np.abs(positions).max())
+    error = 16.0 * float(np.spacing(big))
+    scale = delta if delta > 0 else a_min
+    if error > 1e-3 * scale:
+        raise InvalidInputError(
+            f"The coordinates of the frame reach |x| = {big:.3g}, where float64 resolves distances only to about "
+            f"{error:.2g}, too coarse for the contact threshold of {func} (delta = {delta:g}, smallest radius "
+            f"{a_min:g}). Shift the positions near the origin (positions - positions.mean(axis=0)) or wrap them "
+            f"into the box (box.wrap) first."
+        )
+
+
 def contact_network(frame, *, delta: float = 0.05, method: str = "auto", kinds: str = "auto") -> ContactNetwork:
     r"""The contact network of a frame: every pair with surface gap ``h_ij <= delta``.
 
@@ -52,6 +72,9 @@ def contact_network(frame, *, delta: float = 0.05, method: str = "auto", kinds: 
         A periodic box narrower than twice the largest contact range 2 a_max + delta.
     EmptyNetworkError
         A frame without particles.
+    InvalidInputError
+        Coordinates so large that float64 cannot resolve the threshold (16 ulp(max |x|) > 1e-3 delta;
+        e.g. a gel shifted by 1e17): shift or wrap the positions first.
 
     Warns
     -----
@@ -87,6 +110,7 @@ def contact_network(frame, *, delta: float = 0.05, method: str = "auto", kinds: 
                 f"{widths[k]:g} but must be at least twice the contact range 2*a_max + delta = {rcut:g}. "
                 "Use a larger box (or replicate the system), a smaller delta, or open boundaries."
             )
+    _check_resolution(frame.positions, delta, float(radii.min()), func)
     if method == "auto":
         method = "cell"
     if method == "kdtree" and box.is_periodic and (not box.is_orthorhombic or not all(box.periodic)):

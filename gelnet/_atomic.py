@@ -160,10 +160,10 @@ def check_output_file(path, *, table: bool = False) -> Path:
         With a message naming the fix.
     """
     path = Path(path)
-    if table:
-        _table_suffix(path)
     if path.is_dir():
         raise OutputError(f"The output '{path}' is a directory; give a file name (e.g. '{path / 'bonds.csv'}').")
+    if table:
+        _table_suffix(path)
     if path.exists() and not os.access(path, os.W_OK):
         raise OutputError(f"The output file '{path}' exists and is not writable. Choose another path.")
     _writable_ancestor(path, "the file")

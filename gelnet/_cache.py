@@ -175,7 +175,7 @@ class Cache:
             return None
         reason = None
         try:
-            with np.load(f, allow_pickle=False) as data:
+            with open(f, "rb") as fh, np.load(fh, allow_pickle=False) as data:  # our handle: closed on any error
                 arrays = {k: data[k] for k in data.files}
         except Exception as exc:  # noqa: BLE001 - zipfile, zlib, numpy and OS errors all mean "damaged"
             reason = f"unreadable ({type(exc).__name__}: {' '.join(str(exc).split())[:120]})"

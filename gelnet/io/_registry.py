@@ -195,7 +195,7 @@ def check_input_file(path) -> None:
     """MissingFileError when ``path`` does not exist, NotAFileError when it is a directory."""
     path = os.fspath(path)
     if not os.path.exists(path):
-        raise MissingFileError(f"No such file: {path!r}. Check the path (relative paths start in {os.getcwd()!r}).")
+        raise MissingFileError(f"No such file: {path!r}. Check the path (a relative path starts in the working directory).")
     if os.path.isdir(path):
         raise NotAFileError(
             f"{path!r} is a directory, not a trajectory or table file: give a file inside it (e.g. its .gsd)."

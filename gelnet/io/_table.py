@@ -266,7 +266,7 @@ class _Table:
                 if frac.size:
                     raise InvalidInputError(
                         f"The table column {cols[field]!r} ({field}) must hold integers, but {frac.size} values are not "
-                        f"(first: {values[frac[0]]!r} in row {df.index[frac[0]]!r}); rounding them would silently merge "
+                        f"(first: {float(values[frac[0]])!r} in row {df.index[frac[0]]!r}); rounding them would silently merge "
                         f"{'frames' if field == 'frame' else 'particles'}. Pick the right column with columns=."
                     )
                 if np.any(np.abs(values) > 2.0**53):

@@ -12,6 +12,13 @@ from .errors import InvalidInputError
 __all__ = ["Box"]
 
 
+#: Box lengths gelnet accepts: far beyond any physical unit choice, and small enough that volumes, widths and
+#: cross products stay finite in float64.
+LENGTH_RANGE = (1e-100, 1e100)
+#: Largest |tilt factor| (HOOMD keeps |xy| <= 0.5 and carries the strain separately).
+MAX_TILT = 1e6
+
+
 @dataclass(frozen=True, eq=False)
 class Box:
     r"""A triclinic simulation box in HOOMD-blue's convention.
@@ -66,9 +73,15 @@ class Box:
     def __post_init__(self):
         for name in ("Lx", "Ly", "Lz"):
             value = check_float(getattr(self, name), name, "Box", low=0.0, low_inclusive=False)
+            if not LENGTH_RANGE[0] <= value <= LENGTH_RANGE[1]:
+                raise InvalidInputError(
+                    f"The {name!r} parameter of Box must be within [{LENGTH_RANGE[0]:g}, {LENGTH_RANGE[1]:g}] (beyond, "
+                    f"volumes and widths overflow float64). Got {value!r} instead; check the units."
+                )
             object.__setattr__(self, name, value)
         for name in ("xy", "xz", "yz"):
-            object.__setattr__(self, name, check_float(getattr(self, name), name, "Box"))
+            object.__setattr__(self, name, check_float(getattr(self, name), name, "Box", low=-MAX_TILT,
+                                                       high=MAX_TILT))
         per = self.periodic
         if isinstance(per, (bool, np.bool_)):
             per = (bool(per),) * 3
@@ -189,9 +202,16 @@ class Box:
         pos = check_array(positions, "positions", "Box.bounding", shape=(None, 3))
         if len(pos) == 0:
             raise InvalidInputError("Box.bounding needs at least one position to bound. Got an empty array.")
-        lo, hi = pos.min(axis=0) - padding, pos.max(axis=0) + padding
-        extent = np.maximum(hi - lo, 1e-9 * max(1.0, float(np.abs(pos).max())))
-        return cls(*extent, periodic=(False, False, False), origin=(lo + hi) / 2)
+        with np.errstate(over="ignore", invalid="ignore", under="ignore"):
+            lo, hi = pos.min(axis=0) - padding, pos.max(axis=0) + padding
+            extent = np.maximum(hi - lo, 1e-9 * max(1.0, float(np.abs(pos).max())))
+            origin = lo / 2 + hi / 2  # (lo + hi) / 2 overflows for |x| near the float64 maximum
+        if not (np.all(np.isfinite(extent)) and np.all(np.isfinite(origin))):
+            raise InvalidInputError(
+                f"Box.bounding: the positions span {extent.tolist()} (up to |x| = {float(np.abs(pos).max()):.3g}), "
+                "more than float64 can hold as a box. Check the units (scale=) or give box=."
+            )
+        return cls(*extent, periodic=(False, False, False), origin=origin)
 
     # ------------------------------------------------------------------ properties
     @property

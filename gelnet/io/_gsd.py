@@ -52,6 +52,20 @@ def _keep_mask(types, typeid, solvent: frozenset) -> np.ndarray:
     return ~drop[typeid]
 
 
+_PER_PARTICLE = {"position": 3, "typeid": 1, "diameter": 1, "image": 3, "velocity": 3}
+
+
+def _sized(p, n: int) -> None:
+    """CorruptFileError when a per-particle chunk does not hold N (or 3N) values (garbled sizes or N)."""
+    for name, width in _PER_PARTICLE.items():
+        arr = getattr(p, name, None)
+        if arr is not None and np.size(arr) != width * n:
+            raise CorruptFileError(
+                f"GSD frame has particles/N = {n} but particles/{name} holds {np.size(arr)} values ({width * n} "
+                f"expected): the file is corrupt. Restore it or re-write it."
+            )
+
+
 def frame_from_gsd(
     gsd_frame: Any,
     radius=None,
@@ -101,9 +115,14 @@ def frame_from_gsd(
     func = "frame_from_gsd"
     p = gsd_frame.particles
     c = gsd_frame.configuration
-    n = int(p.N or 0)
+    n = int(np.asarray(p.N if p.N is not None else 0).ravel()[0]) if np.size(p.N if p.N is not None else 0) else 0
+    _sized(p, n)
+    if c.box is not None and np.size(c.box) not in (3, 6):
+        raise CorruptFileError(f"GSD frame has a box chunk of {np.size(c.box)} values (6 expected): the file is corrupt.")
+    if c.dimensions is not None and np.size(c.dimensions) != 1:
+        raise CorruptFileError("GSD frame has a malformed configuration/dimensions chunk: the file is corrupt.")
     types = tuple(p.types) if p.types is not None else ("A",)
-    typeid = np.zeros(n, dtype=np.int64) if p.typeid is None else np.asarray(p.typeid, dtype=np.int64)
+    typeid = np.zeros(n, dtype=np.int64) if p.typeid is None else np.asarray(p.typeid, dtype=np.int64).reshape(n)
     if n and typeid.max() >= len(types):
         raise CorruptFileError(
             f"GSD frame has typeid up to {typeid.max()} but only {len(types)} type names {list(types)}: the file is corrupt."
@@ -117,7 +136,9 @@ def frame_from_gsd(
     if box is not None:
         gbox = resolve_box(box, func)
     else:
-        raw = np.asarray(c.box if c.box is not None else [1, 1, 1, 0, 0, 0], dtype=np.float64)
+        raw = np.asarray(c.box if c.box is not None else [1, 1, 1, 0, 0, 0], dtype=np.float64).ravel()
+        if len(raw) == 3:
+            raw = np.concatenate([raw, np.zeros(3)])
         if raw[2] == 0 or (c.dimensions is not None and int(c.dimensions) == 2):
             raise InvalidInputError(
                 f"This GSD frame is two-dimensional (box {raw.tolist()}); gelnet analyses 3-D systems. "
@@ -127,6 +148,11 @@ def frame_from_gsd(
     pos = np.zeros((n, 3)) if p.position is None else np.asarray(p.position, dtype=np.float64).reshape(n, 3)
     log = dict(gsd_frame.log or {})
     ids_raw = log.get(f"particles/{id_key}")
+    if ids_raw is not None and np.size(ids_raw) != n:
+        raise CorruptFileError(
+            f"GSD frame has particles/N = {n} but log/particles/{id_key} holds {np.size(ids_raw)} ids: the file is "
+            f"corrupt. Restore it, or pass id_key= naming another per-particle log quantity."
+        )
     ids = np.arange(n, dtype=np.int64) if ids_raw is None else np.asarray(ids_raw, dtype=np.int64).reshape(n)
     if has_diameter is None:
         has_diameter = p.diameter is not None
@@ -256,6 +282,11 @@ class GSDReader:
             raise
         except (RuntimeError, ValueError, OSError) as exc:
             raise CorruptFileError(f"Frame {index} of GSD file {self.path!r} could not be read: {exc}.") from exc
+        except MemoryError:  # a garbled index entry claims a chunk of billions of rows
+            raise CorruptFileError(
+                f"Frame {index} of GSD file {self.path!r} could not be read: a chunk claims more rows than fit in "
+                f"memory (a garbled index). The file is corrupt; restore it or re-write it."
+            ) from None
 
     def _n(self, index: int) -> int:
         f = self._traj.file

@@ -177,6 +177,7 @@ class MDAnalysisReader:
             except (FileNotFoundError, PermissionError):
                 raise
             except Exception as exc:
+                _collect_leaked_handles()  # MDAnalysis leaves the file open when its parser fails
                 from ..errors import CorruptFileError
 
                 raise CorruptFileError(
@@ -200,3 +201,13 @@ class MDAnalysisReader:
             with contextlib.suppress(Exception), _quiet():
                 self._universe.trajectory.close()
         self.closed = True
+
+
+def _collect_leaked_handles() -> None:
+    """Close the file objects a failed MDAnalysis open left behind (now, quietly, not at a random later gc)."""
+    import gc
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ResourceWarning)
+        gc.collect()

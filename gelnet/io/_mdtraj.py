@@ -134,6 +134,7 @@ class MDTrajReader:
                     f"Install it with: pip install {pkg}"
                 ) from exc
             except Exception as exc:
+                _collect_leaked_handles()  # mdtraj leaves the file open when its parser fails
                 raise CorruptFileError(
                     f"mdtraj could not read {self.path!r}: {type(exc).__name__}: {exc}. Formats without a topology "
                     f"(DCD, XTC, ...) need topology=."
@@ -148,3 +149,13 @@ class MDTrajReader:
 
     def close(self) -> None:
         self.closed = True
+
+
+def _collect_leaked_handles() -> None:
+    """Close the file objects a failed mdtraj open left behind (now, quietly, not at a random later gc)."""
+    import gc
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ResourceWarning)
+        gc.collect()

@@ -194,7 +194,7 @@ def _scaled(values: np.ndarray, factor, what: str) -> np.ndarray:
             f"{np.abs(values).max():.3g}, scale {np.max(factor):.3g}). Check scale= and the file's units."
         )
     nonzero = values != 0
-    if np.any(nonzero & (np.abs(out) < np.finfo(np.float64).tiny)):
+    if np.any(nonzero & (out == 0)):
         raise InvalidInputError(
             f"Multiplying the table's {what} by the scale underflows float64 to 0 (smallest |value| "
             f"{np.abs(values[nonzero]).min():.3g}, scale {np.min(factor):.3g}). Check scale= and the file's units."

@@ -52,6 +52,20 @@ def _keep_mask(types, typeid, solvent: frozenset) -> np.ndarray:
     return ~drop[typeid]
 
 
+_PER_PARTICLE = {"position": 3, "typeid": 1, "diameter": 1, "image": 3, "velocity": 3}
+
+
+def _sized(p, n: int) -> None:
+    """CorruptFileError when a per-particle chunk does not hold N (or 3N) values (garbled sizes or N)."""
+    for name, width in _PER_PARTICLE.items():
+        arr = getattr(p, name, None)
+        if arr is not None and np.size(arr) != width * n:
+            raise CorruptFileError(
+                f"GSD frame has particles/N = {n} but particles/{name} holds {np.size(arr)} values ({width * n} "
+                f"expected): the file is corrupt. Restore it or re-write it."
+            )
+
+
 def frame_from_gsd(
     gsd_frame: Any,
     radius=None,
@@ -101,9 +115,14 @@ def frame_from_gsd(
     func = "frame_from_gsd"
     p = gsd_frame.particles
     c = gsd_frame.configuration
-    n = int(p.N or 0)
+    n = int(np.asarray(p.N if p.N is not None else 0).ravel()[0]) if np.size(p.N if p.N is not None else 0) else 0
+    _sized(p, n)
+    if c.box is not None and np.size(c.box) not in (3, 6):
+        raise CorruptFileError(f"GSD frame has a box chunk of {np.size(c.box)} values (6 expected): the file is corrupt.")
+    if c.dimensions is not None and np.size(c.dimensions) != 1:
+        raise CorruptFileError("GSD frame has a malformed configuration/dimensions chunk: the file is corrupt.")
     types = tuple(p.types) if p.types is not None else ("A",)
-    typeid = np.zeros(n, dtype=np.int64) if p.typeid is None else np.asarray(p.typeid, dtype=np.int64)
+    typeid = np.zeros(n, dtype=np.int64) if p.typeid is None else np.asarray(p.typeid, dtype=np.int64).reshape(n)
     if n and typeid.max() >= len(types):
         raise CorruptFileError(
             f"GSD frame has typeid up to {typeid.max()} but only {len(types)} type names {list(types)}: the file is corrupt."
@@ -117,7 +136,9 @@ def frame_from_gsd(
     if box is not None:
         gbox = resolve_box(box, func)
     else:
-        raw = np.asarray(c.box if c.box is not None else [1, 1, 1, 0, 0, 0], dtype=np.float64)
+        raw = np.asarray(c.box if c.box is not None else [1, 1, 1, 0, 0, 0], dtype=np.float64).ravel()
+        if len(raw) == 3:
+            raw = np.concatenate([raw, np.zeros(3)])
         if raw[2] == 0 or (c.dimensions is not None and int(c.dimensions) == 2):
             raise InvalidInputError(
                 f"This GSD frame is two-dimensional (box {raw.tolist()}); gelnet analyses 3-D systems. "
@@ -127,6 +148,11 @@ def frame_from_gsd(
     pos = np.zeros((n, 3)) if p.position is None else np.asarray(p.position, dtype=np.float64).reshape(n, 3)
     log = dict(gsd_frame.log or {})
     ids_raw = log.get(f"particles/{id_key}")
+    if ids_raw is not None and np.size(ids_raw) != n:
+        raise CorruptFileError(
+            f"GSD frame has particles/N = {n} but log/particles/{id_key} holds {np.size(ids_raw)} ids: the file is "
+            f"corrupt. Restore it, or pass id_key= naming another per-particle log quantity."
+        )
     ids = np.arange(n, dtype=np.int64) if ids_raw is None else np.asarray(ids_raw, dtype=np.int64).reshape(n)
     if has_diameter is None:
         has_diameter = p.diameter is not None
@@ -162,6 +188,28 @@ def frame_from_gsd(
         images=images,
         velocities=vel,
     )
+
+
+#: How far (in box lengths, along each periodic box vector) a GSD position may lie outside the box. HOOMD keeps
+#: positions inside the box (images count the crossings); unwrapped writers stray a few boxes; a garbled file
+#: gives |x| ~ 1e34.
+MAX_BOXES_OUTSIDE = 100.0
+
+
+def _check_inside_box(frame: Frame, where: str) -> None:
+    """CorruptFileError when positions lie absurdly far outside a periodic box (garbled positions or box)."""
+    if not frame.n_particles or not any(frame.box.periodic):
+        return
+    with np.errstate(all="ignore"):
+        s = np.abs(frame.box.fractional(frame.positions))[:, list(np.flatnonzero(frame.box.periodic))]
+    worst = float(np.max(s)) if s.size else 0.0
+    if not np.isfinite(worst) or worst > MAX_BOXES_OUTSIDE + 0.5:
+        k = int(np.argmax(np.max(s, axis=1))) if np.isfinite(worst) else int(np.flatnonzero(~np.all(np.isfinite(s), axis=1))[0])
+        raise CorruptFileError(
+            f"{where} has particles far outside its box (particle {k} at {frame.positions[k].tolist()}, "
+            f"{worst:.3g} box lengths from the centre; box {frame.box.to_hoomd()}): the positions or the box are "
+            f"garbled. Restore the file, or pass box= with the right box."
+        )
 
 
 @register_reader("gsd", extensions=("gsd",), sniff=_sniff_gsd)
@@ -234,15 +282,63 @@ class GSDReader:
             raise
         except (RuntimeError, ValueError, OSError) as exc:
             raise CorruptFileError(f"Frame {index} of GSD file {self.path!r} could not be read: {exc}.") from exc
+        except MemoryError:  # a garbled index entry claims a chunk of billions of rows
+            raise CorruptFileError(
+                f"Frame {index} of GSD file {self.path!r} could not be read: a chunk claims more rows than fit in "
+                f"memory (a garbled index). The file is corrupt; restore it or re-write it."
+            ) from None
+
+    def _n(self, index: int) -> int:
+        f = self._traj.file
+        src = index if f.chunk_exists(frame=index, name="particles/N") else 0
+        if not f.chunk_exists(frame=src, name="particles/N"):
+            return 0
+        return int(np.asarray(f.read_chunk(frame=src, name="particles/N")).ravel()[0])
+
+    def _stored(self, index: int, name: str) -> str:
+        """Where frame ``index`` gets chunk ``name``: "own", "frame 0" (gsd's substitution, valid for the same
+        particle count), "default" (gsd's default because frame 0 has another count) or "absent"."""
+        f = self._traj.file
+        if f.chunk_exists(frame=index, name=name):
+            return "own"
+        if not f.chunk_exists(frame=0, name=name):
+            return "absent"
+        return "frame 0" if index == 0 or self._n(index) == self._n(0) else "default"
 
     def read_frame(self, index: int) -> Frame:
         g = self._read_gsd(index)
-        # gsd fills absent chunks with defaults; look at the file to know what is really there
-        if not self._has(index, "particles/image"):
+        index = index % max(len(self), 1)
+        # gsd fills absent chunks with defaults (or frame 0's data); look at the file to know what is really there
+        where = {name: self._stored(index, f"particles/{name}") for name in
+                 ("position", "typeid", "diameter", "image", "velocity")}
+        n, n0 = self._n(index), self._n(0)
+        if where["position"] in ("default", "absent") and n:
+            raise CorruptFileError(
+                f"Frame {index} of GSD file {self.path!r} has {n} particles but no positions of its own"
+                + (f" (frame 0 has {n0} particles, so gsd would report zeros)" if where["position"] == "default" else "")
+                + ": the file is incomplete. Re-write it with positions in every frame."
+            )
+        if where["typeid"] == "default" and len(g.particles.types or ()) > 1:
+            raise CorruptFileError(
+                f"Frame {index} of GSD file {self.path!r} has {n} particles (frame 0: {n0}) and no typeid of its own, "
+                f"so gsd would give every particle type {g.particles.types[0]!r}: the types are not stored. Re-write "
+                f"the file with particles/typeid in every frame whose particle count changes."
+            )
+        if where["diameter"] == "default" and self._options["radius"] is None:
+            raise InvalidInputError(
+                f"Frame {index} of GSD file {self.path!r} has {n} particles (frame 0: {n0}) and no diameters of its own; "
+                f"frame 0's diameters do not apply and gsd would report its default 1.0, but gelnet never guesses "
+                f"radii. Pass radius= (a float, or a mapping type name -> radius), or re-write the file with "
+                f"particles/diameter in every frame."
+            )
+        if where["image"] in ("default", "absent"):
             g.particles.image = None
-        if not self._has(index, "particles/velocity"):
+        if where["velocity"] in ("default", "absent"):
             g.particles.velocity = None
-        return frame_from_gsd(g, has_diameter=self._has(index, "particles/diameter"), **self._options)
+        frame = frame_from_gsd(g, has_diameter=where["diameter"] in ("own", "frame 0"), **self._options)
+        if self._options["box"] is None:
+            _check_inside_box(frame, f"Frame {index} of GSD file {self.path!r}")
+        return frame
 
     def frame_log(self, index: int) -> dict:
         g = self._read_gsd(index)

@@ -12,6 +12,7 @@ from ._clusters import Clusters, ValidationReport, clusters, gaussian_mixture_bi
 from ._embedding import node_embedding
 from ._walks import random_walks
 from ._network import ContactNetwork
+from ._planted import PlantedGel, planted_gel, score_partition
 from ._tetrahedra import Bipyramids, Tetrahedra, bipyramids, tetrahedra
 
 __all__ = [
@@ -26,6 +27,9 @@ __all__ = [
     "random_walks",
     "validate_clusters",
     "ContactNetwork",
+    "PlantedGel",
+    "planted_gel",
+    "score_partition",
     "contact_network",
     "Bipyramids",
     "Tetrahedra",

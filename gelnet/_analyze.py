@@ -36,7 +36,7 @@ __all__ = ["Analysis", "analyze", "analyze_frames", "analyze_many", "distributed
 
 CLASSES = ("tetrahedra", "bipyramids", "ebc", "bridges")
 _COLUMN_ORDER = ("i", "j", "kind", "h", "in_tetrahedron", "in_bipyramid", "ebc", "high_ebc", "cluster_i", "cluster_j",
-                 "bridge", "G_A", "G_NA")
+                 "bridge", "bridge_confidence", "G_A", "G_NA")
 
 
 # ---------------------------------------------------------------------------- result
@@ -63,7 +63,9 @@ class Analysis:
         ``ShearModulus.by_class`` of the bond table, normalised by the tetrahedra's per-bond
         mean (Fig. 3) when "tetrahedra" was computed.
     clusters : dict or None
-        k, k_bic and the BIC curve (k, bic) of the clustering.
+        What made the bridges: ``preset``, ``method``, ``n_seeds``, ``options``; ``k``,
+        ``k_bic``, the BIC curve ``bic`` (pairs k, BIC) and, with several seeds,
+        ``seed_agreement`` (mean ARI between seeds) and ``mean_particle_agreement``.
     yielding : dict of pandas.DataFrame
         For a trajectory with ``yielding=True``: "survival" (cumulative broken fraction per
         class vs strain, Fig. 4a), "d2min" (per class, Fig. 4b), "fabric" and "bond_strain"
@@ -166,7 +168,7 @@ class Analysis:
             d["bridges_SB"] = int(counts.get("SB", 0))
             d["bridges_MB"] = int(counts.get("MB", 0))
         if self.clusters is not None:
-            d["clusters"] = {"k": self.clusters["k"], "k_bic": self.clusters["k_bic"]}
+            d["clusters"] = {k: v for k, v in self.clusters.items() if k != "bridge_confidence"}
         d["overlaps"] = _records(self.overlaps)
         d["composition"] = _records(self.composition)
         if self.modulus is not None:
@@ -339,24 +341,43 @@ class _Stages:
             self.bar.close()
 
 
+#: The clustering preset of :func:`analyze` when ``cluster_options`` names none (docs/clusters.md, "Calibration").
+ANALYZE_PRESET = "paper"
+
+
 def _cluster_labels(net, cache, digest, seed, cluster_options, progress, delta):
-    """Cluster labels (cached for int seeds); returns labels, info dict, cached flag, notes."""
+    """Cluster labels (cached for int seeds); returns labels, info dict, cached flag, notes.
+
+    ``info`` records what made the bridges: preset, method, seeds, k, k_bic, the BIC curve and, with several seeds,
+    the seed agreement; ``info["bridge_confidence"]`` is the per-bond agreement (None with one seed)."""
     from .topology import clusters
 
     opts = dict(cluster_options or {})
+    opts.setdefault("preset", ANALYZE_PRESET)
     cacheable = isinstance(seed, (int, np.integer)) and not isinstance(seed, bool)
     key = cache.key("clusters", input=digest, params={"delta": delta, "seed": int(seed) if cacheable else None,
-                                                       "options": opts})
+                                                       "options": opts, "version": 2})
     hit = cache.get(key) if cacheable else None
     if hit is not None:
-        info = {"k": int(hit["k"]), "k_bic": int(hit["k_bic"]), "bic": hit["bic"].tolist()}
+        info = {"k": int(hit["k"]), "k_bic": int(hit["k_bic"]), "bic": hit["bic"].tolist(),
+                **json.loads(str(hit["meta"]))}
+        conf = hit["confidence"]
+        info["bridge_confidence"] = conf if len(conf) else None
         return hit["labels"], info, True, [str(s) for s in hit["notes"]]
     res = clusters(net, seed=seed, progress=progress, **opts)
     bic = res.bic_curve
-    info = {"k": int(res.k), "k_bic": int(res.k_bic), "bic": bic.tolist()}
+    meta = {"preset": str(opts["preset"]), "method": str(res.params.get("method", "gmm")),
+            "n_seeds": int(res.params.get("n_seeds", 1)),
+            "seed_agreement": None if res.seed_ari is None else float(res.seed_agreement),
+            "mean_particle_agreement": None if res.agreement is None else float(np.nanmean(res.agreement)),
+            "options": {k: v for k, v in opts.items() if isinstance(v, (int, float, str, bool))}}
+    info = {"k": int(res.k), "k_bic": int(res.k_bic), "bic": bic.tolist(), **meta,
+            "bridge_confidence": res.bridge_agreement}
     if cacheable:
+        conf = np.zeros(0) if res.bridge_agreement is None else res.bridge_agreement
         cache.put(key, {"labels": res.labels, "k": res.k, "k_bic": res.k_bic, "bic": bic.reshape(-1, 2),
-                        "notes": np.array(list(res.notes), dtype=str)})
+                        "notes": np.array(list(res.notes), dtype=str), "meta": np.array(json.dumps(meta)),
+                        "confidence": conf})
     return res.labels, info, False, list(res.notes)
 
 
@@ -637,6 +658,8 @@ def analyze(
 
                 table["bridge"] = pd.Categorical(np.asarray(topology.bridges(net, labels)),
                                                  categories=["none", "SB", "MB"])
+                conf = cluster_info.pop("bridge_confidence", None)
+                table["bridge_confidence"] = np.full(net.n_bonds, np.nan) if conf is None else np.asarray(conf, float)
                 stages.done("clusters", t0, hit)
 
         table = table[[c for c in _COLUMN_ORDER if c in table] + [c for c in table if c not in _COLUMN_ORDER]]

@@ -149,6 +149,10 @@ def _cmd_analyze(args) -> int:
             raise InvalidInputError(f"--cluster-options must be a JSON object, e.g. '{{\"k_max\": 20}}'. Got {args.cluster_options!r} ({exc}).") from None
     if args.cluster_preset:
         cluster_options["preset"] = args.cluster_preset
+    if args.cluster_seeds is not None:
+        cluster_options["n_seeds"] = args.cluster_seeds
+    if args.cluster_method:
+        cluster_options["method"] = args.cluster_method
     cluster_options = cluster_options or None
     a = analyze(
         args.file, frame=args.frame, classes=ALL_CLASSES if classes is None else classes, delta=args.delta,
@@ -250,8 +254,13 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--no-mechanics", action="store_true", help="skip the shear modulus (G_A, G_NA)")
     p.add_argument("--quench", action="store_true",
                    help="energy-minimise the frame first (athermal modulus of a thermal simulation frame)")
-    p.add_argument("--cluster-preset", default=None, choices=("paper", "fast"),
-                   help="clustering settings for the bridges class (default: paper)")
+    p.add_argument("--cluster-preset", default=None, choices=("paper", "fast", "calibrated"),
+                   help="clustering settings for the bridges class (default: gelnet._analyze.ANALYZE_PRESET, "
+                        "see docs/clusters.md)")
+    p.add_argument("--cluster-seeds", type=int, default=None,
+                   help="run the clustering with this many seeds: consensus partition and a bridge_confidence column")
+    p.add_argument("--cluster-method", default=None, choices=("gmm", "leiden", "louvain"),
+                   help="partition method for the bridges (default gmm, the paper's; leiden/louvain: modularity)")
     p.add_argument("--cluster-options", default=None,
                    help='JSON object of gelnet.topology.clusters options, e.g. \'{"k_max": 40, "umap_epochs": 200}\'')
     p.add_argument("--cache", default=None, help="cache directory (default $GELNET_CACHE_DIR or ~/.cache/gelnet)")

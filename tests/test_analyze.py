@@ -14,7 +14,7 @@ from analysis_data import FAST_CLUSTERS, SESSION_SEED, analyzed_dir, cache_dir, 
 from gelnet.cli import main
 
 BOND_COLUMNS = ["i", "j", "kind", "h", "in_tetrahedron", "in_bipyramid", "ebc", "high_ebc", "cluster_i", "cluster_j",
-                "bridge", "G_A", "G_NA"]
+                "bridge", "bridge_confidence", "G_A", "G_NA"]
 
 
 @pytest.fixture(scope="module", params=["gelgen", "demo"])

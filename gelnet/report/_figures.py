@@ -14,7 +14,7 @@ import numpy as np
 from ..errors import InvalidInputError, MissingDependencyError
 
 __all__ = ["Run", "Figure", "ReportResult", "load_run", "plot_overlaps", "plot_ebc_ccdf", "plot_composition",
-           "plot_moduli", "plot_yielding", "plot_fabric", "render"]
+           "plot_moduli", "plot_yielding", "plot_fabric", "plot_clusters", "render"]
 
 COLORS = {"all": "black", "tetrahedra": "tab:blue", "bipyramids": "tab:green", "high_ebc": "tab:orange",
           "SB": "tab:red", "MB": "tab:purple", "bridges": "tab:brown", "other": "tab:gray"}
@@ -401,8 +401,75 @@ def plot_fabric(runs, *, classes=("tetrahedra", "high_ebc", "SB", "MB", "other",
     return Figure("figS1_fabric", fig, data, "Fig. S1: fabric tensor and strain per bond by class")
 
 
+# ---------------------------------------------------------------------------- clusters
+def plot_clusters(runs) -> Figure:
+    """The clustering behind the bridges: the BIC curve with the chosen k, and the seed agreement.
+
+    Top: BIC against k (every k the search evaluated), the chosen ``k_bic`` marked; the title names the preset and
+    method that made the bridges and, with several seeds, the mean ARI between seeds. Bottom (when the bond table
+    has ``bridge_confidence``, i.e. ``n_seeds > 1``): histogram of the bridge confidence of SB and MB bonds.
+
+    Data: columns system, quantity ("bic" or "bridge_confidence"), k, value, class, preset, method, n_seeds,
+    seed_agreement.
+    """
+    import pandas as pd
+
+    runs = _runs(runs)
+    parts = []
+    for r in runs:
+        c = r.summary.get("clusters") or {}
+        if not c:
+            continue
+        meta = {"system": r.label, "preset": c.get("preset"), "method": c.get("method", "gmm"),
+                "n_seeds": c.get("n_seeds", 1), "seed_agreement": c.get("seed_agreement")}
+        bic = np.asarray(c.get("bic") or [], dtype=np.float64).reshape(-1, 2)
+        parts.append(pd.DataFrame({**meta, "quantity": "bic", "k": bic[:, 0].astype(np.int64), "value": bic[:, 1],
+                                   "class": "chosen"}).assign(chosen=lambda d: d["k"] == int(c.get("k_bic", -1))))
+        b = r.tables.get("bonds")
+        if b is not None and "bridge_confidence" in b and b["bridge_confidence"].notna().any():
+            sub = b[b["bridge"].astype(str).isin(["SB", "MB"]) & b["bridge_confidence"].notna()]
+            parts.append(pd.DataFrame({**meta, "quantity": "bridge_confidence", "k": -1,
+                                       "value": sub["bridge_confidence"].to_numpy(float),
+                                       "class": sub["bridge"].astype(str).to_numpy(), "chosen": False}))
+    if not parts:
+        raise InvalidInputError("The clusters figure needs the bridges class (a clustering) in at least one run.")
+    data = pd.concat(parts, ignore_index=True)
+    has_conf = (data["quantity"] == "bridge_confidence").any()
+    fig, axes = _grid(2 if has_conf else 1, len(runs))
+    for k, r in enumerate(runs):
+        d = data[data["system"] == r.label]
+        ax = axes[0, k]
+        dq = d[d["quantity"] == "bic"].sort_values("k")
+        c = r.summary.get("clusters") or {}
+        if len(dq):
+            ax.plot(dq["k"], dq["value"], "o-", ms=3, color="black")
+            ch = dq[dq["chosen"]]
+            ax.plot(ch["k"], ch["value"], "o", ms=8, color="tab:red", label=f"chosen k = {c.get('k_bic')}")
+            ax.set_xscale("log")
+            ax.legend(fontsize="x-small")
+        ax.set_xlabel("k (mixture components)")
+        ax.set_ylabel("BIC")
+        sa = c.get("seed_agreement")
+        ax.set_title(f"{r.label}: preset {c.get('preset')}, {c.get('method', 'gmm')}, k = {c.get('k')}"
+                     + (f"\n{c.get('n_seeds')} seeds, ARI between seeds {sa:.2f}" if sa is not None else "\n1 seed"),
+                     fontsize="small")
+        if has_conf:
+            ax = axes[1, k]
+            dc = d[d["quantity"] == "bridge_confidence"]
+            for name in ("SB", "MB"):
+                v = dc.loc[dc["class"] == name, "value"]
+                if len(v):
+                    ax.hist(v, bins=np.linspace(0, 1, 11), histtype="step", color=COLORS[name], label=name)
+            ax.set_xlabel("bridge confidence (fraction of seeds agreeing)")
+            ax.set_ylabel("bonds")
+            if len(dc):
+                ax.legend(fontsize="x-small")
+    fig.suptitle("Clusters: BIC over k and seed agreement")
+    return Figure("clusters_bic", fig, data, "Clusters: BIC curve with the chosen k; seed agreement of the bridges")
+
+
 # ---------------------------------------------------------------------------- report
-_PLOTS = (plot_overlaps, plot_ebc_ccdf, plot_composition, plot_moduli, plot_yielding, plot_fabric)
+_PLOTS = (plot_overlaps, plot_ebc_ccdf, plot_composition, plot_moduli, plot_yielding, plot_fabric, plot_clusters)
 _SUMMARY_KEYS = ("particles", "bonds", "mean_coordination", "largest_component_fraction", "fraction_in_tetrahedron",
                  "fraction_in_bipyramid", "fraction_high_ebc", "bridges_SB", "bridges_MB")
 
@@ -462,15 +529,18 @@ def _fmt(v):
 def _html(runs, figures, titles, missing) -> str:
     head = "".join(f"<th>{html.escape(r.label)}</th>" for r in runs)
     rows = []
-    for key in _SUMMARY_KEYS + ("G_A", "G_NA", "G", "k"):
+    for key in _SUMMARY_KEYS + ("G_A", "G_NA", "G", "k", "cluster preset", "cluster method", "seeds",
+                                "seed agreement (ARI)"):
         cells = []
         for r in runs:
             s = r.summary
             v = s.get(key)
             if key in ("G_A", "G_NA", "G"):
                 v = (s.get("modulus") or {}).get(key)
-            if key == "k":
-                v = (s.get("clusters") or {}).get("k")
+            ckey = {"k": "k", "cluster preset": "preset", "cluster method": "method", "seeds": "n_seeds",
+                    "seed agreement (ARI)": "seed_agreement"}.get(key)
+            if ckey is not None:
+                v = (s.get("clusters") or {}).get(ckey)
             cells.append(f"<td>{'' if v is None else _fmt(v)}</td>")
         if any(c != "<td></td>" for c in cells):
             rows.append(f"<tr><th>{key}</th>{''.join(cells)}</tr>")

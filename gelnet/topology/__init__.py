@@ -8,7 +8,16 @@ from ._centrality import ccdf, edge_betweenness, sampling_for_overlap, top_fract
 from ._classify import bond_table, class_composition, class_masks, class_overlaps
 from ._contacts import contact_network
 from ._bridges import Bridges, bridge_table, bridges
-from ._clusters import Clusters, ValidationReport, clusters, gaussian_mixture_bic, validate_clusters
+from ._clusters import (
+    Clusters,
+    ValidationReport,
+    clusters,
+    gaussian_mixture_bic,
+    merge_clusters,
+    modularity_communities,
+    partition_agreement,
+    validate_clusters,
+)
 from ._embedding import node_embedding
 from ._walks import random_walks
 from ._network import ContactNetwork
@@ -23,6 +32,9 @@ __all__ = [
     "bridges",
     "clusters",
     "gaussian_mixture_bic",
+    "merge_clusters",
+    "modularity_communities",
+    "partition_agreement",
     "node_embedding",
     "random_walks",
     "validate_clusters",

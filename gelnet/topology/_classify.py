@@ -64,7 +64,11 @@ def bond_table(
         - "bridges": ``cluster_i``, ``cluster_j`` (int, -1 outside the largest component)
           and ``bridge`` (categorical "none" | "SB" | "MB"), from
           ``gelnet.topology.clusters(network, seed=seed, **cluster_options)`` (or the given
-          ``labels``) and ``gelnet.topology.bridges(network, labels)``.
+          ``labels``) and ``gelnet.topology.bridges(network, labels)``, and
+          ``bridge_confidence`` (float): the fraction of the other seeds' partitions that
+          agree on whether the bond is a bridge (``Clusters.bridge_agreement``; pass
+          ``cluster_options={"n_seeds": 5}``, or a multi-seed :class:`Clusters` as
+          ``labels``), NaN with a single seed or plain labels.
     network : ContactNetwork, optional
         A prebuilt network (then ``frame_or_network`` may be omitted).
     delta : float
@@ -78,8 +82,10 @@ def bond_table(
     ebc_normalized : {"none", "bonds", "pairs"}
         Normalisation of the ``ebc`` column; default "bonds" (÷ n_bonds, the paper's
         figures). The ranking and ``high_ebc`` do not depend on it.
-    labels : (n_particles,) int, optional
-        Cluster labels to use for "bridges" instead of running the clustering.
+    labels : (n_particles,) int or Clusters, optional
+        Cluster labels (or a :func:`clusters` result, whose ``bridge_agreement`` then
+        fills ``bridge_confidence``) to use for "bridges" instead of running the
+        clustering.
     n_jobs : int, optional
         Threads for EBC.
 
@@ -139,8 +145,9 @@ def bond_table(
     if "bridges" in classes:
         mod = _optional_module("_bridges")
         if labels is None:
-            labels = _optional_module("_clusters").clusters(network, seed=seed, **(cluster_options or {})).labels
-        labels = np.asarray(labels)
+            labels = _optional_module("_clusters").clusters(network, seed=seed, **(cluster_options or {}))
+        confidence = getattr(labels, "bridge_agreement", None)
+        labels = np.asarray(getattr(labels, "labels", labels))
         if labels.shape != (network.n_particles,):
             raise InvalidInputError(
                 f"The 'labels' parameter of {func} must have shape ({network.n_particles},). Got shape {labels.shape}."
@@ -148,6 +155,8 @@ def bond_table(
         cols["cluster_i"] = labels[network.i]
         cols["cluster_j"] = labels[network.j]
         cols["bridge"] = pd.Categorical(np.asarray(mod.bridges(network, labels)), categories=["none", "SB", "MB"])
+        cols["bridge_confidence"] = (np.full(network.n_bonds, np.nan) if confidence is None
+                                     else np.asarray(confidence, dtype=np.float64))
     table = pd.DataFrame(cols)
     table.attrs.update(
         {

@@ -19,18 +19,33 @@ __all__ = [
     "ValidationReport",
     "clusters",
     "gaussian_mixture_bic",
+    "merge_clusters",
+    "modularity_communities",
+    "partition_agreement",
     "validate_clusters",
 ]
 
 _K_SEARCHES = ("golden", "coarse-to-fine", "exhaustive")
+#: Partition methods of :func:`clusters`.
+METHODS = ("gmm", "leiden", "louvain")
+#: Model-selection criteria of :func:`gaussian_mixture_bic`.
+CRITERIA = ("bic", "bic-k", "icl")
 
 #: Settings of the two presets; explicit arguments override them.
 PRESETS = {
     "paper": dict(walks_per_node=20, walk_length=80, dimensions=128, window=10, epochs=5, umap_epochs=None, n_init=5,
-                  k_rtol=0.0, k_patience=3, search_sample=None, search_tol=None, umap_knn="umap"),
+                  k_rtol=0.0, k_patience=3, search_sample=None, search_tol=None, umap_knn="umap",
+                  umap_neighbors=12, umap_min_dist=0.0, criterion="bic", merge=False),
     "fast": dict(walks_per_node=10, walk_length=40, dimensions=64, window=10, epochs=1, umap_epochs=200, n_init=2,
-                 k_rtol=0.1, k_patience=1, search_sample=4000, search_tol=1e-2, umap_knn="exact"),
+                 k_rtol=0.1, k_patience=1, search_sample=4000, search_tol=1e-2, umap_knn="exact",
+                 umap_neighbors=15, umap_min_dist=0.1, criterion="bic", merge=False),
+    # "fast" + a more global UMAP graph + the modularity merge of the mixture's pieces (docs/clusters.md, calibration)
+    "calibrated": dict(walks_per_node=10, walk_length=40, dimensions=64, window=10, epochs=1, umap_epochs=200, n_init=2,
+                       k_rtol=0.1, k_patience=1, search_sample=4000, search_tol=1e-2, umap_knn="exact",
+                       umap_neighbors=60, umap_min_dist=0.1, criterion="bic", merge=True),
 }
+#: Modularity resolution of the merge step (preset "calibrated"; measured on the planted gels).
+MERGE_RESOLUTION = 0.5
 
 #: Below this many particles in the largest connected component the pipeline does
 #: not run: the whole component becomes one cluster (see :func:`clusters`).
@@ -101,6 +116,20 @@ class Clusters:
     notes : tuple of str
         Warnings raised inside third-party steps (UMAP, scikit-learn), recorded rather
         than re-emitted, and the tiny-component fallback if it applied.
+    agreement : (n_particles,) float64 or None
+        With ``n_seeds > 1``: per particle, the mean over the other seeds' partitions of
+        the Jaccard index between its consensus cluster and its cluster there
+        (:func:`partition_agreement`; 1: every seed put exactly the same particles with
+        it); NaN outside the LCC. None with one seed.
+    bridge_agreement : (n_bonds,) float64 or None
+        With ``n_seeds > 1``: per bond, the fraction of the other seeds' partitions that
+        agree with the consensus on whether the bond is a bridge (its ends in two
+        clusters): the ``bridge_confidence`` of :func:`bond_table`. NaN for bonds outside
+        the LCC. None with one seed.
+    seed_ari : (n_seeds, n_seeds) float64 or None
+        Adjusted Rand index between every two seeds' partitions (LCC particles).
+    runs : (n_seeds, n_particles) int64 or None
+        Every seed's labels; ``labels`` is the row ``params["consensus_run"]``.
     """
 
     labels: np.ndarray
@@ -114,6 +143,18 @@ class Clusters:
     params: dict = field(default_factory=dict)
     timings: dict = field(default_factory=dict)
     notes: tuple = ()
+    agreement: np.ndarray | None = None
+    bridge_agreement: np.ndarray | None = None
+    seed_ari: np.ndarray | None = None
+    runs: np.ndarray | None = None
+
+    @property
+    def seed_agreement(self) -> float:
+        """Mean ARI between the seeds' partitions (off-diagonal of ``seed_ari``; NaN with one seed)."""
+        if self.seed_ari is None:
+            return float("nan")
+        m = len(self.seed_ari)
+        return float((self.seed_ari.sum() - m) / (m * (m - 1)))
 
     @property
     def bic_curve(self) -> np.ndarray:
@@ -284,6 +325,7 @@ def gaussian_mixture_bic(
     k_patience: int = 3,
     search_sample: int | None = None,
     search_tol: float | None = None,
+    criterion: str = "bic",
 ):
     r"""Gaussian mixture (full covariance) with the number of components chosen by minimum BIC.
 
@@ -333,6 +375,14 @@ def gaussian_mixture_bic(
     search_tol : float, optional
         EM convergence threshold of the search fits (None: scikit-learn's 1e-3; the
         final refit always uses 1e-3).
+    criterion : {"bic", "bic-k", "icl"}, default "bic"
+        What is minimised over k. "bic": scikit-learn's BIC above. "bic-k": the
+        paper's text, :math:`-2 \ln \hat L_k + k \ln N` (one parameter per
+        component: a far weaker penalty). "icl": the integrated completed likelihood
+        (Biernacki, Celeux & Govaert 2000), BIC plus twice the entropy of the
+        posterior memberships, :math:`-2 \sum_i \sum_k t_{ik} \ln t_{ik}`, which
+        penalises components that overlap (a blob cut in two by a mixture). The
+        ``bic`` column of the table holds the criterion's value.
 
     Returns
     -------
@@ -362,6 +412,7 @@ def gaussian_mixture_bic(
     k_patience = check_int(k_patience, "k_patience", func, low=1)
     search_sample = check_int(search_sample, "search_sample", func, low=2, allow_none=True)
     search_tol = check_float(search_tol, "search_tol", func, low=0.0, low_inclusive=False, allow_none=True)
+    check_choice(criterion, "criterion", func, CRITERIA)
     rng = check_rng(seed, func)
     base = int(rng.integers(0, 2**31 - 1))
     GaussianMixture, ConvergenceWarning = _mixture()
@@ -386,15 +437,18 @@ def gaussian_mixture_bic(
     def bic(k):
         gm = fit(k, S, tol=1e-3 if search_tol is None else search_tol)
         converged[k] = bool(gm.converged_)
+        d = X.shape[1]
+        m = k * d + k * d * (d + 1) // 2 + k - 1
         with np.errstate(under="ignore"):
-            if S is X:
-                return gm.bic(X)
-            # subsample log-likelihood scaled to N, scikit-learn's parameter count, and the optimism correction:
-            # a fit's own log-likelihood exceeds its expectation by ~m/2 (Akaike), so the scaled n-point fit
-            # is optimistic by (N/n) m against m for a fit to all N points
-            d = X.shape[1]
-            m = k * d + k * d * (d + 1) // 2 + k - 1
-            return -2.0 * n * gm.score(S) + m * np.log(n) + (n / len(S) - 1.0) * m
+            # subsample log-likelihood scaled to N, and the optimism correction: a fit's own log-likelihood exceeds
+            # its expectation by ~m/2 (Akaike), so the scaled n-point fit is optimistic by (N/n) m against m for a
+            # fit to all N points (zero without a subsample)
+            scale = n / len(S)
+            v = -2.0 * gm.score(S) * n + (k if criterion == "bic-k" else m) * np.log(n) + (scale - 1.0) * m
+            if criterion == "icl":
+                t = gm.predict_proba(S)
+                v += -2.0 * scale * float(np.sum(t * np.log(np.clip(t, 1e-300, None))))
+            return v
 
     # 10x10 covariances: BLAS threads only add overhead (9x slower measured on a loaded 2-core machine)
     with _one_blas_thread():
@@ -621,7 +675,8 @@ def clusters(
     window: int | None = None,
     epochs: int | None = None,
     umap_dims: int = 10,
-    umap_neighbors: int = 15,
+    umap_neighbors: int | None = None,
+    umap_min_dist: float | None = None,
     umap_epochs: int | None = None,
     umap_knn: str | None = None,
     k_search: str = "golden",
@@ -631,6 +686,12 @@ def clusters(
     k_patience: int | None = None,
     search_sample: int | None = None,
     search_tol: float | None = None,
+    criterion: str | None = None,
+    merge: bool | None = None,
+    merge_resolution: float = MERGE_RESOLUTION,
+    n_seeds: int = 1,
+    method: str = "gmm",
+    resolution: float = 1.0,
     workers: int = 1,
     validate: bool = True,
     keep_embedding: bool = False,
@@ -654,22 +715,26 @@ def clusters(
         One seed makes the whole pipeline reproducible bit for bit on the same machine
         (with ``workers=1``): it is turned into the integer seeds of the walks, of
         word2vec, of UMAP and of the mixtures (recorded in ``params``).
-    preset : {"paper", "fast"}
+    preset : {"paper", "fast", "calibrated"}
         Defaults of the settings left as None. "paper": 20 walks x 80 nodes, 128 dims,
-        window 10, 5 word2vec epochs, UMAP's default epochs, 5 refit inits (the
-        authors' settings; NN-descent kNN in UMAP above 4,096 points; the k search on all
-        points, patience 3). "fast": 10 walks x 40 nodes, 64 dims, 1 epoch, 200 UMAP
+        window 10, 5 word2vec epochs, UMAP n_neighbors 12 and min_dist 0 (the authors'
+        scripts; umap-learn's default epochs), 5 refit inits (NN-descent kNN in UMAP above
+        4,096 points; the k search on all points, patience 3). "fast": 10 walks x 40 nodes, 64 dims, 1 epoch, 200 UMAP
         epochs on exact kNN, 2 inits, k search with k_rtol 0.1, patience 1, on a
         4,000-point subsample (BIC scaled to N), EM tol 1e-2: ~30x cheaper in word2vec,
-        47-49 s for 9,213 particles on 2 cores (ARI 0.83 between seeds); cost and
-        stability of both are measured in docs/clusters.md.
+        47-49 s for 9,213 particles on 2 cores (ARI 0.83 between seeds).
+        "calibrated": "fast" with UMAP n_neighbors 60 and the modularity merge
+        (``merge=True``), calibrated on planted gels (:func:`planted_gel`). Cost,
+        accuracy and stability of all three are measured in docs/clusters.md.
     p, q : float, default 1
         node2vec return / in-out parameters (1, 1: the paper's first-order walks).
     walks_per_node, walk_length, dimensions, window, epochs : int, optional
         node2vec and word2vec settings (None: the preset's).
-    umap_dims, umap_neighbors, umap_epochs :
-        UMAP's ``n_components`` (10), ``n_neighbors`` (15) and ``n_epochs`` (None:
-        umap-learn's default, 500 below 10,000 points and 200 above).
+    umap_dims, umap_neighbors, umap_min_dist, umap_epochs :
+        UMAP's ``n_components`` (10), ``n_neighbors`` and ``min_dist`` (None: the
+        preset's; "paper" 12 and 0, the authors' scripts; "fast" 15 and 0.1,
+        umap-learn's defaults) and ``n_epochs`` (None: umap-learn's default, 500
+        below 10,000 points and 200 above).
     umap_knn : {"umap", "exact"}, optional
         UMAP's neighbour graph (None: the preset's). "umap": umap-learn's own (exact
         below 4,096 points, NN-descent above; the paper's); "exact": exact Euclidean
@@ -688,6 +753,31 @@ def clusters(
         k-search speed settings of :func:`gaussian_mixture_bic` (None: the preset's;
         "paper": 3, all points, tol 1e-3; "fast": 1, a 4,000-point subsample with the
         BIC scaled to N, tol 1e-2).
+    criterion : {"bic", "bic-k", "icl"}, optional
+        Model selection over k (None: the preset's, "bic"); see
+        :func:`gaussian_mixture_bic`.
+    merge : bool, optional
+        After validation, merge adjacent clusters greedily while modularity (with
+        ``merge_resolution``) increases (:func:`merge_clusters`). None: the preset's
+        (True for "calibrated" only). The mixture cuts compact blobs into pieces joined by
+        many bonds; the merge joins them and leaves blobs joined by a few bonds apart.
+    merge_resolution : float, default 0.5
+        Modularity resolution of the merge (0.5 measured best on the planted gels:
+        blobs of 300 particles stay whole, blobs of 30 joined by 4 bonds stay apart).
+    n_seeds : int, default 1
+        Run the whole pipeline with this many seeds (drawn from ``seed``; the first is
+        the one-seed run's) and return the **consensus**: the seed's partition with the
+        largest mean ARI to the others (a medoid, so it is itself a validated
+        partition), with ``agreement`` per particle, ``bridge_agreement`` per bond and
+        ``seed_ari`` (see :class:`Clusters`). Costs ``n_seeds`` times one run.
+    method : {"gmm", "leiden", "louvain"}, default "gmm"
+        "gmm": the paper's node2vec -> UMAP -> Gaussian mixtures. "leiden" / "louvain":
+        an independent cross-check, communities of maximum modularity of the contact
+        graph (:func:`modularity_communities`: leidenalg or networkx), then the same
+        real-space validation; the embedding settings are ignored and the BIC table is
+        empty. Bridges are defined the same way on either partition.
+    resolution : float, default 1
+        Modularity resolution of "leiden" / "louvain".
     workers : int, default 1
         word2vec threads. Only 1 is reproducible (gensim's lock-free threads); walks are
         parallel and reproducible regardless; UMAP with a seed is single-threaded.
@@ -744,6 +834,10 @@ def clusters(
         k_patience=k_patience,
         search_sample=search_sample,
         search_tol=search_tol,
+        umap_neighbors=umap_neighbors,
+        umap_min_dist=umap_min_dist,
+        criterion=criterion,
+        merge=merge,
     )
     for name in ("walks_per_node", "walk_length", "dimensions", "window", "epochs", "n_init"):
         settings[name] = check_int(settings[name], name, func, low=1)
@@ -757,18 +851,29 @@ def clusters(
     p = check_float(p, "p", func, low=0.0, low_inclusive=False)
     q = check_float(q, "q", func, low=0.0, low_inclusive=False)
     umap_dims = check_int(umap_dims, "umap_dims", func, low=1)
-    umap_neighbors = check_int(umap_neighbors, "umap_neighbors", func, low=2)
+    settings["umap_neighbors"] = check_int(settings["umap_neighbors"], "umap_neighbors", func, low=2)
+    settings["umap_min_dist"] = check_float(settings["umap_min_dist"], "umap_min_dist", func, low=0.0)
+    check_choice(settings["criterion"], "criterion", func, CRITERIA)
+    if not isinstance(settings["merge"], (bool, np.bool_)):
+        raise InvalidInputError(f"The 'merge' parameter of {func} must be a bool. Got {settings['merge']!r} instead.")
+    settings["merge_resolution"] = check_float(merge_resolution, "merge_resolution", func, low=0.0, low_inclusive=False)
     workers = check_int(workers, "workers", func, low=1)
+    check_choice(method, "method", func, METHODS)
+    resolution = check_float(resolution, "resolution", func, low=0.0, low_inclusive=False)
+    n_seeds = check_int(n_seeds, "n_seeds", func, low=1)
     rng = check_rng(seed, func)
-    seeds = dict(zip(("embedding", "umap", "gmm"), (int(x) for x in rng.integers(0, 2**31 - 1, size=3))))
-    params = dict(settings, p=p, q=q, umap_dims=umap_dims, umap_neighbors=umap_neighbors, k_search=k_search,
-                  preset=preset, workers=workers, seeds=seeds)
+    run_seeds = [dict(zip(("embedding", "umap", "gmm"), (int(x) for x in rng.integers(0, 2**31 - 1, size=3))))
+                 for _ in range(n_seeds)]
+    params = dict(settings, p=p, q=q, umap_dims=umap_dims, k_search=k_search, preset=preset, workers=workers,
+                  seeds=run_seeds[0], method=method, n_seeds=n_seeds)
+    if method != "gmm":
+        params = dict(p=p, q=q, preset=preset, method=method, resolution=resolution, n_seeds=n_seeds,
+                      seeds=run_seeds[0])
+    params["all_seeds"] = run_seeds
 
     comp = network.components()
     sizes = np.bincount(comp) if network.n_particles else np.zeros(0, np.int64)
     labels = np.full(network.n_particles, -1, dtype=np.int64)
-    timings = {}
-    notes = []
     if network.n_particles == 0 or network.n_bonds == 0:
         nodes = np.zeros(0, np.int64)
     else:
@@ -780,19 +885,50 @@ def clusters(
         import pandas as pd
 
         labels[nodes] = 0
-        notes.append(
-            f"The largest connected component has {n} particle(s), fewer than {min_nodes}: no embedding was "
-            "attempted and the component is one cluster."
-        )
+        note = (f"The largest connected component has {n} particle(s), fewer than {min_nodes}: no embedding was "
+                "attempted and the component is one cluster.")
         return Clusters(labels, int(n > 0), int(n > 0), pd.DataFrame({"k": [], "bic": [], "converged": []}),
-                        float("nan"), nodes, None, empty_report, params, timings, tuple(notes))
+                        float("nan"), nodes, None, empty_report, params, {}, (note,))
     if k_max is not None:
         k_max = check_int(k_max, "k_max", func, low=1, high=n)
     bar = None
     if progress:
         from tqdm.auto import tqdm
 
-        bar = tqdm(total=4, desc="clusters", unit="stage")
+        bar = tqdm(total=(4 if method == "gmm" else 2) * n_seeds, desc="clusters", unit="stage")
+    runs = []
+    for r, seeds in enumerate(run_seeds):
+        if method == "gmm":
+            runs.append(_gmm_run(network, nodes, settings, seeds, p, q, umap_dims, k_search, k_max, workers, validate,
+                                 keep_embedding and r == 0, bar))
+        else:
+            runs.append(_community_run(network, nodes, method, resolution, seeds, validate, bar))
+    if bar is not None:
+        bar.close()
+    best, agreement, bridge_agreement, seed_ari = _consensus(network, nodes, [rn["labels"] for rn in runs])
+    run = runs[best]
+    timings = dict(run["timings"]) if n_seeds == 1 else {
+        k: float(sum(rn["timings"].get(k, 0.0) for rn in runs)) for k in runs[0]["timings"]}
+    timings["total"] = time.perf_counter() - t_all
+    labels = run["labels"]
+    k = int(labels.max(initial=-1) + 1)
+    notes = list(run["notes"])
+    if n_seeds > 1:
+        params["seeds"] = run_seeds[best]
+        params["consensus_run"] = best
+        params["run_k"] = [int(rn["labels"].max(initial=-1) + 1) for rn in runs]
+    embedding = runs[0]["embedding"] if keep_embedding else None
+    return Clusters(labels, k, int(run["k_bic"]), run["table"], run["bic_refit"], nodes, embedding, run["report"],
+                    params, timings, tuple(notes), agreement=agreement, bridge_agreement=bridge_agreement,
+                    seed_ari=seed_ari, runs=np.stack([rn["labels"] for rn in runs]) if n_seeds > 1 else None)
+
+
+def _gmm_run(network, nodes, settings, seeds, p, q, umap_dims, k_search, k_max, workers, validate, keep, bar):
+    """One seed of the GMM pipeline on the component ``nodes``."""
+    from ._walks import random_walks
+
+    timings, notes = {}, []
+    labels = np.full(network.n_particles, -1, dtype=np.int64)
 
     def step(name, t0):
         timings[name] = time.perf_counter() - t0
@@ -801,8 +937,6 @@ def clusters(
             bar.update(1)
 
     # 1. node2vec
-    from ._walks import random_walks
-
     emb_rng = np.random.default_rng(seeds["embedding"])
     t0 = time.perf_counter()
     walks = random_walks(network, walks_per_node=settings["walks_per_node"], walk_length=settings["walk_length"],
@@ -815,8 +949,8 @@ def clusters(
     step("word2vec", t0)
     # 2. UMAP
     t0 = time.perf_counter()
-    reduced, umap_notes = _umap(vectors, umap_dims, umap_neighbors, settings["umap_epochs"], seeds["umap"],
-                                settings["umap_knn"])
+    reduced, umap_notes = _umap(vectors, umap_dims, settings["umap_neighbors"], settings["umap_epochs"], seeds["umap"],
+                                settings["umap_knn"], settings["umap_min_dist"])
     notes.extend(umap_notes)
     step("umap", t0)
     # 3. mixtures over k
@@ -824,6 +958,7 @@ def clusters(
     gm_labels, k_bic, table, bic_refit, n_bad = gaussian_mixture_bic(
         reduced, seed=seeds["gmm"], k_search=k_search, k_max=k_max, n_init=settings["n_init"], k_rtol=settings["k_rtol"],
         k_patience=settings["k_patience"], search_sample=settings["search_sample"], search_tol=settings["search_tol"],
+        criterion=settings["criterion"],
     )
     if n_bad:
         notes.append(f"{n_bad} Gaussian-mixture fit(s) stopped at max_iter before converging (kept).")
@@ -831,17 +966,267 @@ def clusters(
     # 4. validation
     t0 = time.perf_counter()
     labels[nodes] = gm_labels
-    if validate:
-        labels, report = validate_clusters(network, labels)
-    else:
-        labels, report = _relabel_by_size(labels), empty_report
+    labels, report = _validated(network, labels, validate)
+    if settings["merge"]:
+        labels = merge_clusters(network, labels, resolution=settings["merge_resolution"])
     step("validation", t0)
+    return dict(labels=labels, k_bic=k_bic, table=table, bic_refit=bic_refit, report=report, timings=timings,
+                notes=notes, embedding=reduced if keep else None)
+
+
+def _validated(network, labels, validate):
+    if validate:
+        return validate_clusters(network, labels)
+    return _relabel_by_size(labels), ValidationReport(_empty_events(), 0, 0, 0, 0)
+
+
+def _community_run(network, nodes, method, resolution, seeds, validate, bar):
+    """One seed of modularity communities (Leiden or Louvain) on the component ``nodes``."""
+    import pandas as pd
+
+    timings = {}
+    labels = np.full(network.n_particles, -1, dtype=np.int64)
+    t0 = time.perf_counter()
+    inside = np.zeros(network.n_particles, bool)
+    inside[nodes] = True
+    sub = network if len(nodes) == network.n_particles else network.subnetwork(inside[network.i])  # the LCC's bonds
+    labels[nodes] = modularity_communities(sub, method=method, resolution=resolution, seed=seeds["gmm"])[nodes]
+    timings["communities"] = time.perf_counter() - t0
     if bar is not None:
-        bar.close()
-    timings["total"] = time.perf_counter() - t_all
+        bar.update(1)
+    t0 = time.perf_counter()
+    labels, report = _validated(network, labels, validate)
+    timings["validation"] = time.perf_counter() - t0
+    if bar is not None:
+        bar.update(1)
     k = int(labels.max(initial=-1) + 1)
-    return Clusters(labels, k, int(k_bic), table, bic_refit, nodes, reduced if keep_embedding else None, report,
-                    params, timings, tuple(notes))
+    return dict(labels=labels, k_bic=k, table=pd.DataFrame({"k": [], "bic": [], "converged": []}),
+                bic_refit=float("nan"), report=report, timings=timings, notes=[], embedding=None)
+
+
+def modularity_communities(network: ContactNetwork, *, method: str = "leiden", resolution: float = 1.0, seed=0):
+    r"""Communities of maximum modularity: Leiden (leidenalg + igraph) or Louvain (networkx).
+
+    Maximises the Newman-Girvan modularity with resolution :math:`\gamma`,
+    :math:`Q = \frac{1}{2m} \sum_{ij} (A_{ij} - \gamma k_i k_j / 2m)\,\delta(c_i, c_j)`, on the
+    unweighted contact graph: ``"leiden"`` with ``leidenalg.RBConfigurationVertexPartition``
+    (Traag, Waltman & van Eck 2019; iterated until no improvement, communities guaranteed
+    connected), ``"louvain"`` with ``networkx.community.louvain_communities`` (Blondel et al.
+    2008). Both are deterministic for a given integer ``seed``.
+
+    Parameters
+    ----------
+    network : ContactNetwork
+    method : {"leiden", "louvain"}
+    resolution : float, default 1
+        :math:`\gamma`; larger gives more, smaller communities.
+    seed : None, int or Generator
+
+    Returns
+    -------
+    (n_particles,) int64
+        Community of each particle (isolated particles are their own community).
+
+    Examples
+    --------
+    >>> import networkx as nx, numpy as np, gelnet
+    >>> i, j = np.array(nx.barbell_graph(10, 0).edges()).T
+    >>> net = gelnet.topology.ContactNetwork.from_edges(i, j)
+    >>> lab = gelnet.topology.modularity_communities(net, method="louvain", seed=0)
+    >>> len(set(lab[:10].tolist())), len(set(lab[10:].tolist())), lab[0] != lab[10]
+    (1, 1, True)
+    """
+    func = "modularity_communities"
+    if not isinstance(network, ContactNetwork):
+        raise InvalidInputError(f"The 'network' parameter of {func} must be a ContactNetwork. Got {type(network).__name__} instead.")
+    check_choice(method, "method", func, ("leiden", "louvain"))
+    resolution = check_float(resolution, "resolution", func, low=0.0, low_inclusive=False)
+    s = int(check_rng(seed, func).integers(0, 2**31 - 1)) if not isinstance(seed, (int, np.integer)) else int(seed)
+    n = network.n_particles
+    if method == "leiden":
+        try:
+            import igraph
+            import leidenalg
+        except ImportError:
+            raise MissingDependencyError(
+                "method='leiden' needs leidenalg and igraph. Install them with `pip install gelnet[clusters]`, or use "
+                "method='louvain' (networkx)."
+            ) from None
+        g = igraph.Graph(n=n, edges=np.stack([network.i, network.j], 1).tolist())
+        part = leidenalg.find_partition(g, leidenalg.RBConfigurationVertexPartition, resolution_parameter=resolution,
+                                        n_iterations=-1, seed=s)
+        return np.asarray(part.membership, dtype=np.int64)
+    import networkx as nx
+
+    g = nx.Graph()
+    g.add_nodes_from(range(n))
+    g.add_edges_from(zip(network.i.tolist(), network.j.tolist()))
+    out = np.empty(n, dtype=np.int64)
+    for c, members in enumerate(nx.community.louvain_communities(g, resolution=resolution, seed=s)):
+        out[list(members)] = c
+    return out
+
+
+def merge_clusters(network: ContactNetwork, labels, *, resolution: float = 1.0):
+    r"""Merge adjacent clusters greedily while the modularity of the partition increases.
+
+    Starting from ``labels`` (e.g. the Gaussian-mixture clusters), repeatedly merge the
+    pair of clusters, joined by at least one bond, with the largest modularity gain
+
+    .. math:: \Delta Q_{ab} = \frac{e_{ab}}{m} - \gamma \frac{d_a d_b}{2 m^2}
+
+    (:math:`e_{ab}` bonds between the two, :math:`d_a` the summed degree of cluster a,
+    m the bonds among labelled particles, :math:`\gamma` = ``resolution``) until no
+    merge gains (Newman 2004's agglomeration, started from the given partition instead
+    of single particles; ties: the smallest pair of labels). Two mixture components that
+    cut one blob share many bonds and merge; two blobs joined by a few junction bonds
+    (:math:`e_{ab} \ll d_a d_b / 2m`) do not. A union of connected clusters joined by a
+    bond is connected, so validated partitions stay valid.
+
+    Parameters
+    ----------
+    network : ContactNetwork
+    labels : (n_particles,) int
+        Clusters; negative labels are left alone.
+    resolution : float, default 1
+
+    Returns
+    -------
+    (n_particles,) int64
+        Labels 0..k-1 by decreasing size (ties: smallest member first).
+
+    Examples
+    --------
+    >>> import numpy as np, networkx as nx, gelnet
+    >>> i, j = np.array(nx.barbell_graph(10, 0).edges()).T   # two 10-cliques and one bond
+    >>> net = gelnet.topology.ContactNetwork.from_edges(i, j)
+    >>> lab = np.repeat([0, 1, 2, 3], 5)                       # each clique cut in two
+    >>> merge_clusters(net, lab).tolist() == [0] * 10 + [1] * 10
+    True
+    """
+    import heapq
+
+    func = "merge_clusters"
+    if not isinstance(network, ContactNetwork):
+        raise InvalidInputError(f"The 'network' parameter of {func} must be a ContactNetwork. Got {type(network).__name__} instead.")
+    lab = check_array(labels, "labels", func, shape=(network.n_particles,), dtype=np.int64, copy=True)
+    resolution = check_float(resolution, "resolution", func, low=0.0, low_inclusive=False)
+    ci, cj = lab[network.i], lab[network.j]
+    inside = (ci >= 0) & (cj >= 0)
+    m = float(inside.sum())
+    if m == 0:
+        return _relabel_by_size(lab)
+    deg = {}
+    for c, d in zip(*np.unique(np.concatenate([ci[inside], cj[inside]]), return_counts=True)):
+        deg[int(c)] = float(d)
+    cross = inside & (ci != cj)
+    edges = {}
+    if cross.any():
+        pairs, counts = np.unique(np.stack([np.minimum(ci[cross], cj[cross]), np.maximum(ci[cross], cj[cross])], 1),
+                                  axis=0, return_counts=True)
+        for (a, b), e in zip(pairs.tolist(), counts.tolist()):
+            edges.setdefault(a, {})[b] = float(e)
+            edges.setdefault(b, {})[a] = float(e)
+
+    def gain(a, b):
+        return edges[a][b] / m - resolution * deg[a] * deg[b] / (2.0 * m * m)
+
+    version = dict.fromkeys(deg, 0)
+    heap = [(-gain(a, b), a, b, 0, 0) for a in edges for b in edges[a] if a < b]
+    heapq.heapify(heap)
+    parent = {}
+    while heap:
+        g, a, b, va, vb = heapq.heappop(heap)
+        if a in parent or b in parent or va != version[a] or vb != version[b]:
+            continue  # stale: one of the two changed since this entry was pushed
+        if -g <= 0:
+            break
+        # merge b into a
+        parent[b] = a
+        version[a] += 1
+        deg[a] += deg.pop(b)
+        for c, e in edges.pop(b).items():
+            del edges[c][b]
+            if c == a:
+                continue
+            edges[a][c] = edges[a].get(c, 0.0) + e
+            edges[c][a] = edges[a][c]
+        for c in edges[a]:
+            lo, hi = min(a, c), max(a, c)
+            heapq.heappush(heap, (-gain(lo, hi), lo, hi, version[lo], version[hi]))
+
+    def root(c):
+        while c in parent:
+            c = parent[c]
+        return c
+
+    if parent:
+        uniq = np.unique(lab[lab >= 0])
+        mapping = np.array([root(int(c)) for c in uniq])
+        sel = lab >= 0
+        lab[sel] = mapping[np.searchsorted(uniq, lab[sel])]
+    return _relabel_by_size(lab)
+
+
+def partition_agreement(reference, other) -> np.ndarray:
+    r"""Per-particle agreement of two partitions: the Jaccard index of the particle's two clusters.
+
+    For particle p in cluster A of ``reference`` and B of ``other``,
+    :math:`|A \cap B| / |A \cup B|` (1 where the two clusters are the same set).
+    Particles labelled -1 in either get NaN.
+
+    Parameters
+    ----------
+    reference, other : (n,) int
+
+    Returns
+    -------
+    (n,) float64
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> partition_agreement(np.array([0, 0, 1, 1]), np.array([0, 0, 0, 1])).tolist()
+    [0.6666666666666666, 0.6666666666666666, 0.3333333333333333, 0.5]
+    """
+    from scipy.sparse import coo_matrix
+
+    a = np.asarray(reference, dtype=np.int64)
+    b = np.asarray(other, dtype=np.int64)
+    out = np.full(len(a), np.nan)
+    ok = (a >= 0) & (b >= 0)
+    if not ok.any():
+        return out
+    aa, bb = a[ok], b[ok]
+    C = coo_matrix((np.ones(len(aa)), (aa, bb))).tocsr()
+    na = np.bincount(aa)
+    nb = np.bincount(bb)
+    inter = np.asarray(C[aa, bb]).ravel()
+    out[ok] = inter / (na[aa] + nb[bb] - inter)
+    return out
+
+
+def _consensus(network, nodes, runs):
+    """Medoid partition (largest mean ARI to the others; ties: first), per-particle and per-bond agreement."""
+    from sklearn.metrics import adjusted_rand_score
+
+    m = len(runs)
+    if m == 1:
+        return 0, None, None, None
+    ari = np.eye(m)
+    for a in range(m):
+        for b in range(a + 1, m):
+            ari[a, b] = ari[b, a] = adjusted_rand_score(runs[a][nodes], runs[b][nodes])
+    best = int(np.argmax((ari.sum(1) - 1.0) / (m - 1)))
+    ref = runs[best]
+    others = [r for t, r in enumerate(runs) if t != best]
+    agreement = np.full(len(ref), np.nan)
+    agreement[nodes] = np.mean(np.stack([partition_agreement(ref[nodes], r[nodes]) for r in others]), axis=0)
+    is_bridge = [(r[network.i] != r[network.j]) & (r[network.i] >= 0) & (r[network.j] >= 0) for r in runs]
+    same = np.mean([is_bridge[t] == is_bridge[best] for t in range(m) if t != best], axis=0)
+    inside = (ref[network.i] >= 0) & (ref[network.j] >= 0)
+    bridge_agreement = np.where(inside, same, np.nan)
+    return best, agreement, bridge_agreement, ari
 
 
 def _empty_events():
@@ -892,7 +1277,7 @@ def _exact_knn(vectors, k):
     return ind.astype(np.int32), dist.astype(np.float32)
 
 
-def _umap(vectors, dims, neighbors, epochs, seed, knn="umap"):
+def _umap(vectors, dims, neighbors, epochs, seed, knn="umap", min_dist=0.1):
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", ImportWarning)  # "Tensorflow not installed; ParametricUMAP ..."
@@ -912,6 +1297,7 @@ def _umap(vectors, dims, neighbors, epochs, seed, knn="umap"):
     reducer = umap.UMAP(
         n_components=dims,
         n_neighbors=nn,
+        min_dist=min_dist,
         n_epochs=epochs,
         random_state=seed,
         transform_seed=seed,

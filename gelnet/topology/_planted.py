@@ -167,14 +167,46 @@ def _gel_source(source, delta):
     return frame, net
 
 
-def _gel_blob(n, source, rng):
-    """A connected piece of n particles cut from a gel frame by a BFS in its contact network, unwrapped."""
+def _dense_first(indptr, indices, start, n, rng):
+    """Grow a piece from ``start``: add, each step, the outside particle with the most bonds into the piece (ties at
+    random). Connected by construction, and compact: it takes whole junctions before it follows a strand out."""
+    import heapq
+
+    inside = {start}
+    order = [start]
+    count = {}
+    heap = []
+    tie = rng.random
+
+    def push(v):
+        for w in indices[indptr[v] : indptr[v + 1]]:
+            w = int(w)
+            if w not in inside:
+                count[w] = count.get(w, 0) + 1
+                heapq.heappush(heap, (-count[w], tie(), w))
+
+    push(start)
+    while heap and len(order) < n:
+        c, _, w = heapq.heappop(heap)
+        if w in inside or -c != count[w]:
+            continue  # stale entry
+        inside.add(w)
+        order.append(w)
+        push(w)
+    return np.array(order, dtype=np.int64)
+
+
+def _gel_blob(n, source, rng, cut="dense"):
+    """A connected piece of n particles cut from a gel frame (dense growth or BFS in its contact network), unwrapped."""
     frame, net = source
     comp = net.components()
     big = np.flatnonzero(comp == np.argmax(np.bincount(comp)))
     for _ in range(50):
         start = int(rng.choice(big))
-        keep = _bfs_first(net.indptr, net.indices, start, n)
+        if cut == "dense":
+            keep = _dense_first(net.indptr, net.indices, start, n, rng)
+        else:
+            keep = _bfs_first(net.indptr, net.indices, start, n)
         if len(keep) == n:
             break
     else:  # pragma: no cover - source gel smaller than the blob
@@ -223,6 +255,7 @@ def planted_gel(
     delta: float = 0.05,
     margin: float = 0.01,
     source=None,
+    gel_cut: str = "dense",
     seed=None,
 ) -> PlantedGel:
     r"""A planted gel: compact blobs of known membership joined by a known number of contact bonds.
@@ -233,9 +266,11 @@ def planted_gel(
       point, randomly rotated; in a bimodal gel every blob is all-small (a = 1) or all-large (a = 2) at random;
     * ``"rcp"``: a dense amorphous packing (random close packing): soft spheres relaxed under a central pull and then
       without it, z ≈ 6-8 inside at ``delta``; bimodal: 15 % of the particles large;
-    * ``"gel"``: a connected piece cut from a gel by a breadth-first search in its contact network (z ≈ 5 inside,
-      strands and junctions of the gel itself), unwrapped and randomly rotated; ``source`` (default
-      :func:`gelnet.datasets.demo_gel`, bimodal) gives the gel.
+    * ``"gel"``: a connected piece cut from a gel's contact network (strands and junctions of the gel itself),
+      unwrapped and randomly rotated; ``source`` (default :func:`gelnet.datasets.demo_gel`, bimodal, z ≈ 5) gives
+      the gel. ``gel_cut="dense"`` grows the piece from a random particle by adding, each step, the outside
+      particle with the most bonds into it (a compact blob, z ≈ 5 inside); ``"bfs"`` takes the first n particles
+      of a breadth-first search (follows strands out: pieces with internal bottlenecks as narrow as a junction).
 
     Blob sizes are drawn uniformly in ``sizes`` (inclusive). Blobs are joined in a ``"chain"`` (blob b to b + 1) or a random ``"tree"`` (each blob to a
     random earlier one); each joined pair shares a number of bonds drawn uniformly in ``bonds``. A blob joins its partner(s)
@@ -266,6 +301,8 @@ def planted_gel(
         ``delta - margin``: contacts are unambiguous in floating point.
     source : Frame, optional
         Gel to cut "gel" blobs from (default the demo gel).
+    gel_cut : {"dense", "bfs"}, default "dense"
+        How "gel" blobs are cut (above).
     seed : None, int or numpy.random.Generator
         Controls every random choice (sizes, blobs, directions, bond counts, shift).
 
@@ -295,6 +332,7 @@ def planted_gel(
     func = "planted_gel"
     check_choice(kind, "kind", func, BLOB_KINDS)
     check_choice(topology, "topology", func, ("chain", "tree"))
+    check_choice(gel_cut, "gel_cut", func, ("dense", "bfs"))
     n_blobs = check_int(n_blobs, "n_blobs", func, low=1)
     try:
         lo, hi = (int(x) for x in sizes)
@@ -322,7 +360,7 @@ def planted_gel(
         elif kind == "rcp":
             blobs.append(_rcp_blob(int(n), bimodal, rng, delta - margin))
         else:
-            blobs.append(_gel_blob(int(n), src, rng))
+            blobs.append(_gel_blob(int(n), src, rng, gel_cut))
     all_rad = np.concatenate([b[1] for b in blobs])
     rmax = float(all_rad.max())
     L = float(((4.0 / 3.0) * np.pi * (all_rad**3).sum() / packing) ** (1.0 / 3.0))
@@ -403,7 +441,7 @@ def planted_gel(
     counts = junctions.groupby(["blob_a", "blob_b"]).size().to_dict() if len(junctions) else {}
     if counts != n_of:  # pragma: no cover - guarded by the placement checks
         raise NotConvergedError(f"{func}: junction bonds {counts} differ from the planted {n_of}.")
-    params = dict(kind=kind, n_blobs=n_blobs, sizes=(lo, hi), bonds=(blo, bhi), bimodal=bimodal, topology=topology,
+    params = dict(kind=kind, gel_cut=gel_cut, n_blobs=n_blobs, sizes=(lo, hi), bonds=(blo, bhi), bimodal=bimodal, topology=topology,
                   packing=packing, delta=delta, margin=margin, seed=int_seed)
     return PlantedGel(frame, labels, junctions, kind, delta, params)
 

@@ -333,7 +333,7 @@ def test_tiny_component_falls_back_to_one_cluster():
 
 def test_argument_validation():
     net = ContactNetwork.from_edges([0], [1])
-    with pytest.raises(ValueError, match="'preset' parameter of clusters must be one of 'paper', 'fast'"):
+    with pytest.raises(ValueError, match="'preset' parameter of clusters must be one of 'paper', 'fast', 'calibrated'"):
         clusters(net, preset="slow")
     with pytest.raises(ValueError, match="'k_search' parameter of clusters"):
         clusters(net, k_search="random")
@@ -376,3 +376,135 @@ def test_reproducible_across_processes(tmp_path, seed):
         env = dict(__import__("os").environ, PYTHONHASHSEED=h)
         outs.append(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True).stdout)
     assert outs[0] == outs[1]
+
+
+# ----------------------------------------------------------------------------- consensus, cross-check, criteria
+
+
+def test_partition_agreement_is_the_jaccard_of_the_two_clusters(rng):
+    from gelnet.topology import partition_agreement
+
+    a = rng.integers(0, 4, 60)
+    b = rng.integers(0, 5, 60)
+    b[:3] = -1
+    got = partition_agreement(a, b)
+    for p in range(60):
+        if b[p] < 0:
+            assert np.isnan(got[p])
+            continue
+        A = set(np.flatnonzero((a == a[p]) & (b >= 0)))
+        B = set(np.flatnonzero(b == b[p]))
+        assert got[p] == pytest.approx(len(A & B) / len(A | B))
+    np.testing.assert_array_equal(partition_agreement(a, a + 7), np.ones(60))  # a relabelling agrees fully
+
+
+def test_consensus_of_several_seeds(rng, seed):
+    net, truth = planted_network(rng, [40, 50, 45], [(0, 1, 1), (1, 2, 2)], z=20.0, isolated=2)
+    res = clusters(net, seed=seed, n_seeds=3, **_CHEAP)
+    lcc = truth >= 0
+    assert res.runs.shape == (3, net.n_particles) and res.seed_ari.shape == (3, 3)
+    # the consensus is the medoid run, and each run is the one-seed pipeline with its own seeds
+    best = res.params["consensus_run"]
+    np.testing.assert_array_equal(res.labels, res.runs[best])
+    means = (res.seed_ari.sum(1) - 1) / 2
+    assert means[best] == means.max()
+    for r in range(3):
+        assert res.seed_ari[r, r] == 1.0
+        for t in range(3):
+            assert res.seed_ari[r, t] == pytest.approx(adjusted_rand_score(res.runs[r][lcc], res.runs[t][lcc]))
+    one = clusters(net, seed=seed, **_CHEAP)
+    np.testing.assert_array_equal(one.labels, res.runs[0])  # seed -> first run: the one-seed result
+    assert one.agreement is None and one.bridge_agreement is None and np.isnan(one.seed_agreement)
+    # per-bond agreement by hand: fraction of the other runs agreeing on "bridge or not"
+    br = [(r[net.i] != r[net.j]) for r in res.runs]
+    others = [t for t in range(3) if t != best]
+    expect = np.mean([br[t] == br[best] for t in others], axis=0)
+    np.testing.assert_allclose(res.bridge_agreement, expect)
+    assert np.isnan(res.agreement[~lcc]).all() and ((res.agreement[lcc] > 0) & (res.agreement[lcc] <= 1)).all()
+    # bond_table takes the confidence from a multi-seed result
+    from gelnet.topology import bond_table
+
+    t = bond_table(net, classes=("bridges",), labels=res)
+    np.testing.assert_allclose(t["bridge_confidence"], res.bridge_agreement)
+    assert bond_table(net, classes=("bridges",), labels=res.labels)["bridge_confidence"].isna().all()
+
+
+@pytest.mark.parametrize("method", ["leiden", "louvain"])
+def test_modularity_cross_check_recovers_planted_clusters(rng, seed, method):
+    import networkx as nx
+
+    from gelnet.topology import modularity_communities
+
+    net, truth = planted_network(rng, [60, 80, 70], [(0, 1, 1), (1, 2, 3)], z=10.0, extra_component=5)
+    res = clusters(net, seed=seed, method=method)
+    lcc = truth >= 0
+    assert (res.labels[~lcc] == -1).all()
+    assert adjusted_rand_score(truth[lcc], res.labels[lcc]) >= 0.9
+    assert len(res.bic) == 0 and res.params["method"] == method and _connected_clusters(net, res.labels)
+    again = clusters(net, seed=seed, method=method)
+    np.testing.assert_array_equal(again.labels, res.labels)  # deterministic for a seed
+    # the communities maximise modularity: at least the planted partition's (networkx's modularity as reference)
+    sub = net.subnetwork(lcc[net.i])
+    lab = modularity_communities(sub, method=method, seed=1)
+    g = nx.Graph(list(zip(sub.i.tolist(), sub.j.tolist())))
+    q = nx.community.modularity(g, [set(np.flatnonzero((lab == c) & lcc).tolist()) for c in np.unique(lab[lcc])])
+    q_true = nx.community.modularity(g, [set(np.flatnonzero(truth == c).tolist()) for c in range(3)])
+    assert q >= q_true - 1e-9
+
+
+def test_criteria_bic_bic_k_and_icl_by_hand(rng):
+    import warnings
+
+    from sklearn.exceptions import ConvergenceWarning
+    from sklearn.mixture import GaussianMixture
+
+    X = np.concatenate([rng.normal(c, 0.3, size=(60, 2)) for c in ((0, 0), (3, 0), (0, 3))])
+    out = {}
+    for crit in ("bic", "bic-k", "icl"):
+        _, k, table, _, _ = gaussian_mixture_bic(X, seed=1, k_search="exhaustive", k_max=6, criterion=crit)
+        out[crit] = table.set_index("k").bic
+        assert k == 3 if crit != "bic-k" else k >= 3
+    from gelnet.topology._clusters import _k_seed
+
+    base = int(np.random.default_rng(1).integers(0, 2**31 - 1))
+    for k in (1, 3, 5):
+        with np.errstate(under="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", ConvergenceWarning)
+            gm = GaussianMixture(k, covariance_type="full", random_state=_k_seed(base, k)).fit(X)
+        with np.errstate(under="ignore"):
+            ll = gm.score(X) * len(X)
+            bic_k = gm.bic(X)
+        assert out["bic"][k] == pytest.approx(bic_k, rel=1e-12)
+        assert out["bic-k"][k] == pytest.approx(-2 * ll + k * np.log(len(X)), rel=1e-9)
+        with np.errstate(under="ignore"):
+            t = gm.predict_proba(X)
+        ent = -np.sum(t * np.log(np.clip(t, 1e-300, None)))
+        assert out["icl"][k] == pytest.approx(bic_k + 2 * ent, rel=1e-9)
+
+
+def _modularity(net, labels, gamma=1.0):
+    import networkx as nx
+
+    g = net.to_networkx()
+    comms = [set(np.flatnonzero(labels == c).tolist()) for c in np.unique(labels)]
+    return nx.community.modularity(g, comms, resolution=gamma)
+
+
+def test_merge_clusters_joins_the_pieces_of_a_blob_not_the_blobs(rng):
+    from gelnet.topology import merge_clusters
+
+    net, truth = planted_network(rng, [60, 70, 80], [(0, 1, 1), (1, 2, 3)], z=10.0)
+    # cut every planted cluster into random connected-ish pieces: give each particle the label of one of 4 seeds
+    pieces = truth * 4 + rng.integers(0, 4, len(truth))
+    merged = merge_clusters(net, pieces)
+    assert adjusted_rand_score(truth, merged) == 1.0
+    # greedy: no merge of two adjacent clusters of the result gains modularity (networkx as reference)
+    q = _modularity(net, merged)
+    for a, b in {(min(x, y), max(x, y)) for x, y in zip(merged[net.i], merged[net.j]) if x != y}:
+        trial = np.where(merged == b, a, merged)
+        assert _modularity(net, trial) <= q + 1e-12
+    # resolution: a larger gamma keeps more clusters; labels below 0 are left alone
+    lab = pieces.copy()
+    lab[:5] = -1
+    out = merge_clusters(net, lab, resolution=50.0)
+    assert (out[:5] == -1).all() and out.max() + 1 >= 3

@@ -21,13 +21,14 @@ def _brute_contacts(frame, delta):
     return set(zip(i.tolist(), j.tolist()))
 
 
-CASES = [("fcc", False, "chain"), ("fcc", True, "tree"), ("rcp", False, "tree"), ("rcp", True, "chain"),
-         ("gel", True, "tree")]
+CASES = [("fcc", False, "chain", "dense"), ("fcc", True, "tree", "dense"), ("rcp", False, "tree", "dense"),
+         ("rcp", True, "chain", "dense"), ("gel", True, "tree", "dense"), ("gel", True, "chain", "bfs")]
 
 
-@pytest.mark.parametrize("kind,bimodal,topology", CASES)
-def test_junctions_are_exactly_the_contacts_between_blobs(kind, bimodal, topology, seed):
-    g = planted_gel(kind, n_blobs=5, sizes=(30, 70), bonds=(1, 4), bimodal=bimodal, topology=topology, seed=seed)
+@pytest.mark.parametrize("kind,bimodal,topology,cut", CASES)
+def test_junctions_are_exactly_the_contacts_between_blobs(kind, bimodal, topology, cut, seed):
+    g = planted_gel(kind, n_blobs=5, sizes=(30, 70), bonds=(1, 4), bimodal=bimodal, topology=topology, gel_cut=cut,
+                    seed=seed)
     f = g.frame
     assert f.box.is_periodic and len(g.labels) == f.n_particles
     assert ((f.positions >= -f.box.Lx / 2) & (f.positions < f.box.Lx / 2)).all()  # wrapped

@@ -48,6 +48,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._validation import check_choice
 from ..errors import GelnetWarning, MissingDependencyError
 from ._scene import Scene, load_scene
 
@@ -58,6 +59,24 @@ INSTALL_HINT = "HOOMD-blue is not on PyPI: conda install -c conda-forge hoomd"
 NO_LUBRICATION = "CM-DPD without squeeze lubrication"
 ENGINE_TYPES = ("S", "L", "W")  # gelnet's engine type order (gelnet.sim._engine.build_system)
 RESTART = "restart.gsd"
+BACKENDS = ("auto", "authors", "stock")
+AUTHORS_FIXED_RANGE = 0.001  # their contact range and lubrication floor (measured, not parameters)
+# their squeeze coefficient is mu = 1.178225 eta (a_i + a_j)^2 / max(h, 0.001) (measured): 3 pi / 8 rounded to
+# 1.178225 (1.09e-4 high); gelnet passes eta = eta0 (3 pi / 8) / 1.178225 so that mu is exactly gelnet's
+AUTHORS_LUB_PREFACTOR = 1.178225
+ETA_MAP = (3 * math.pi / 8) / AUTHORS_LUB_PREFACTOR
+AUTHORS_NOTE = (
+    "authors' DPDMorse (measured on their build 9ba0ee7): one surface cutoff rcut per pair for every term (so "
+    "Morse reaches the lubrication/DPD range, not 6/kappa); at h <= 0 only the contact force acts (no Morse, drag, "
+    "lubrication or noise); the random force of a lubricated pair is sqrt(2 kT (gamma + mu) / dt) w theta, not "
+    "sqrt(2 kT (gamma w^2 + mu) / dt) theta, which breaks fluctuation-dissipation; the virial omits the contact "
+    "and random forces."
+)
+BOXSHEAR_NOTE = (
+    "the authors' BoxShear (measured) tilts the box and flips xy -> xy - 1 at +1/2 but does not remap velocities "
+    "at the y faces, and the pair forces see v_i - v_j without the image's streaming velocity: the DPD drag "
+    "across the y faces pulls the flow towards a zigzag profile, not Lees-Edwards (docs/sim.md)."
+)
 MAX_TILT = 0.5  # gelnet's (and HOOMD's default) flip point: xy -> xy - 1 beyond 1/2
 
 
@@ -93,6 +112,12 @@ class HoomdFeatures:
     authors_dpdmorse : bool
         ``hoomd.md.pair.DPDMorse`` exists (the authors' modified build with squeeze lubrication).
     has_tree_nlist : bool
+    box_shear : bool
+        ``hoomd.update.BoxShear`` exists (the authors' build: the tilt grows at ``vinf / L_y`` and flips to -1/2
+        on reaching +1/2; measured: no velocity remap at the y faces, see docs/sim.md).
+    morse_keys : tuple of str
+        The parameter names ``hoomd.md.pair.Morse`` takes (the authors' build adds ``f_contact`` and
+        ``scaled_D0``; stock takes ``D0, alpha, r0``).
     """
 
     version: str | None = None
@@ -101,6 +126,8 @@ class HoomdFeatures:
     deformer_attach: str | None = None
     authors_dpdmorse: bool = False
     has_tree_nlist: bool = True
+    box_shear: bool = False
+    morse_keys: tuple = ("D0", "alpha", "r0")
 
     @property
     def lees_edwards(self) -> bool:
@@ -109,6 +136,8 @@ class HoomdFeatures:
     def describe(self) -> str:
         le = (f"Lees-Edwards via {self.deformer} ({self.deformer_attach}, {self.deformer_tilt_kwarg})"
               if self.deformer else "no Lees-Edwards deformer (shear refused; BoxResize is not Lees-Edwards)")
+        if self.deformer is None and self.box_shear:
+            le = "shear via the authors' hoomd.update.BoxShear (no velocity remap at the y faces)"
         lub = ("authors' build: hoomd.md.pair.DPDMorse (squeeze lubrication)" if self.authors_dpdmorse
                else f"stock pair forces: {NO_LUBRICATION}")
         return f"HOOMD-blue {self.version or '?'}; {le}; {lub}"
@@ -169,9 +198,27 @@ def detect_features(hoomd_module=None) -> HoomdFeatures:
                 break
     pair = getattr(md, "pair", None) if md is not None else None
     nlist = getattr(md, "nlist", None) if md is not None else None
+    update = getattr(h, "update", None)
     return HoomdFeatures(version=version, deformer=deformer, deformer_tilt_kwarg=tilt, deformer_attach=attach,
                          authors_dpdmorse=pair is not None and hasattr(pair, "DPDMorse"),
-                         has_tree_nlist=nlist is not None and hasattr(nlist, "Tree"))
+                         has_tree_nlist=nlist is not None and hasattr(nlist, "Tree"),
+                         box_shear=update is not None and hasattr(update, "BoxShear"),
+                         morse_keys=_morse_keys(pair))
+
+
+def _morse_keys(pair) -> tuple:
+    """Parameter names of ``hoomd.md.pair.Morse``, read from a detached instance's type parameter."""
+    cls = getattr(pair, "Morse", None) if pair is not None else None
+    if cls is None or not hasattr(cls, "_cpp_class_name"):  # not a real HOOMD pair class
+        return ("D0", "alpha", "r0")
+    try:
+        import hoomd as _h  # a real install: build a detached instance (no Simulation needed)
+
+        m = cls(nlist=_h.md.nlist.Cell(buffer=0.4))
+        default = getattr(getattr(m, "params", None), "default", None)
+    except (ImportError, AttributeError, TypeError, ValueError, KeyError):
+        default = None  # a package without type parameters (e.g. the tests' fake): assume stock arguments
+    return tuple(default) if isinstance(default, dict) else ("D0", "alpha", "r0")
 
 
 # ---------------------------------------------------------------------- plan
@@ -285,7 +332,7 @@ def _pairs(types):
     return [(types[i], types[j]) for i in range(len(types)) for j in range(i, len(types))]
 
 
-def hoomd_plan(scene, *, features: HoomdFeatures | None = None, table_depth: float = 0.05,
+def hoomd_plan(scene, *, features: HoomdFeatures | None = None, backend: str = "auto", table_depth: float = 0.05,
                table_points_inside: int = 100) -> HoomdPlan:
     r"""Translate a scene to HOOMD-blue parameters (pure; HOOMD need not be installed).
 
@@ -295,6 +342,10 @@ def hoomd_plan(scene, *, features: HoomdFeatures | None = None, table_depth: flo
     features : HoomdFeatures or None
         What the target HOOMD can do (default: stock HOOMD without a Lees-Edwards deformer, the most
         conservative assumption; :func:`run_hoomd` passes the detected ones).
+    backend : {"auto", "authors", "stock"}
+        ``"authors"``: every pair term in the authors' ``hoomd.md.pair.DPDMorse`` (needs their build);
+        ``"stock"``: rescaled ``md.pair.DPD`` + ``md.pair.Morse`` + ``md.pair.Table`` (any HOOMD-blue 4.x; no
+        squeeze lubrication); ``"auto"`` (default): ``"authors"`` where ``DPDMorse`` exists, else ``"stock"``.
     table_depth, table_points_inside : float, int
         Contact table extent below contact and resolution (see :func:`contact_table`).
 
@@ -329,24 +380,32 @@ def hoomd_plan(scene, *, features: HoomdFeatures | None = None, table_depth: flo
     names = ["S", "L", "W"] if explicit else ["S", "L"]
     a = {"S": sy.a_small, "L": sy.a_large, "W": 0.0}
     m = {"S": sy.colloid_mass(sy.a_small), "L": sy.colloid_mass(sy.a_large), "W": sy.solvent_mass}
-    backend = "stock"
+    check_choice(backend, "backend", "hoomd_plan", BACKENDS)
     problems, notes = [], []
-    if ia.lubrication:
-        if features.authors_dpdmorse:
-            backend = "authors-DPDMorse"
-            names = ["W"] + [n for n in names if n != "W"]  # their evaluator takes type id 0 for the solvent
-            notes.append(
-                "authors' DPDMorse: its random force uses sqrt(2 kT (mu + gamma)) w for lubricated pairs, which breaks "
-                "fluctuation-dissipation (the embedded engine uses sqrt(2 kT (gamma w^2 + mu))); its virial omits the "
-                "random and contact forces; its contact branch (h <= 0) omits Morse, drag and lubrication."
-            )
-        else:
-            problems.append(
-                f"The scene asks for squeeze lubrication (interactions.lubrication = true), which stock HOOMD-blue "
-                f"cannot express: it runs {NO_LUBRICATION}. Set interactions.lubrication = false to run "
-                f"{NO_LUBRICATION} on HOOMD, use engine='embedded', or use the authors' modified build "
-                "(hoomd.md.pair.DPDMorse)."
-            )
+    if backend == "authors" and not features.authors_dpdmorse:
+        problems.append("backend='authors' needs the authors' modified HOOMD-blue (hoomd.md.pair.DPDMorse), which "
+                        "this HOOMD-blue does not have. Use backend='stock' or install their build (README).")
+    use_authors = features.authors_dpdmorse and backend in ("auto", "authors")
+    backend = "authors-DPDMorse" if use_authors else "stock"
+    if use_authors:
+        # their evaluator zeroes the radius of type id 0 (the solvent) and reads every other radius from the
+        # diameters: W must be type 0 even without beads, or the small colloids would be taken for solvent
+        names = ["W", "S", "L"]
+        notes.append(AUTHORS_NOTE)
+        for what, val, used in (("contact_range", ia.contact_range, ia.contact),
+                                ("lubrication_hmin", ia.lubrication_hmin, ia.lubrication)):
+            if used and abs(val - AUTHORS_FIXED_RANGE) > 1e-15:
+                problems.append(
+                    f"interactions.{what} = {val:g}, but the authors' DPDMorse fixes it at "
+                    f"{AUTHORS_FIXED_RANGE:g} (measured); use {AUTHORS_FIXED_RANGE:g}, backend='stock' or the "
+                    "embedded engine.")
+    elif ia.lubrication:
+        problems.append(
+            f"The scene asks for squeeze lubrication (interactions.lubrication = true), which stock HOOMD-blue "
+            f"cannot express: it runs {NO_LUBRICATION}. Set interactions.lubrication = false to run "
+            f"{NO_LUBRICATION} on HOOMD, use engine='embedded', or use the authors' modified build "
+            "(hoomd.md.pair.DPDMorse)."
+        )
     types = tuple(names)
     rc = ia.dpd_rc
     st_list = []
@@ -395,13 +454,20 @@ def hoomd_plan(scene, *, features: HoomdFeatures | None = None, table_depth: flo
             method, lg = "ConstantVolume", {}
         deformer = None
         if st.rate:
-            deformer = {"shear_rate": st.rate, "max_tilt": MAX_TILT}
-            if not features.lees_edwards:
+            if features.lees_edwards:
+                deformer = {"kind": "LeesEdwardsBoxDeformer", "shear_rate": st.rate, "max_tilt": MAX_TILT}
+            elif features.box_shear:
+                # measured: d(xy)/dt = vinf / L_y with deltaT the time per trigger; flips xy -> xy - 1 at +1/2
+                deformer = {"kind": "BoxShear", "shear_rate": st.rate, "vinf": st.rate * sy.L, "flip": True,
+                            "max_tilt": MAX_TILT}
+            else:
                 problems.append(
-                    f"Stage {st.name!r} shears at rate {st.rate:.4g}, but this HOOMD-blue has no Lees-Edwards box "
-                    "deformer (hoomd.md.deformer.LeesEdwardsBoxDeformer, HOOMD-blue >= 7.2). hoomd.update.BoxResize "
+                    f"Stage {st.name!r} shears at rate {st.rate:.4g}, but this HOOMD-blue has neither a Lees-Edwards "
+                    "box deformer (a LeesEdwardsBoxDeformer in hoomd.md.deform/deformer/box_deformer; which release "
+                    "ships one is unverified here) nor the authors' hoomd.update.BoxShear. hoomd.update.BoxResize "
                     "is not Lees-Edwards (it neither remaps velocities across the y faces nor flips the tilt), so "
-                    "gelnet refuses to shear with it. Upgrade HOOMD-blue, drop protocol.shear, or use engine='embedded'."
+                    "gelnet refuses to shear with it. Use the authors' build, drop protocol.shear, or use "
+                    "engine='embedded'."
                 )
             if scene.fidelity == "implicit":
                 problems.append(
@@ -413,18 +479,19 @@ def hoomd_plan(scene, *, features: HoomdFeatures | None = None, table_depth: flo
         st_list.append(StagePlan(name=st.name, n_steps=st.n_steps, kT=st.kT, D0=st.D0, kappa=st.kappa, rate=st.rate,
                                  dpd=dpd, morse=morse, table=table, dpdmorse=dpdm, method=method, langevin_gamma=lg,
                                  deformer=deformer))
-    if explicit and backend == "stock":
+    if explicit and backend == "stock" and not features.authors_dpdmorse:
         notes.append(
-            "stock md.pair.DPD puts only its conservative force in the virial: the logged pressure_tensor misses the "
-            "dissipative and random pair stresses of every DPD pair (about half of the DPD solvent's viscous stress "
-            "at rho = 3, gamma = 4.5: 2 pi gamma rho^2 r_c^5 / 1575 = 0.16 of eta = 0.32, and all colloid-solvent and "
-            "colloid-colloid drag stresses); Morse and the contact table are in it."
+            "stock md.pair.DPD: which pair forces its virial holds is unverified for stock releases (on the authors' "
+            "build, measured: conservative + dissipative, see docs/sim.md); the embedded engine puts every pair "
+            "force in the virial."
         )
     if any(s.rate for s in st_list):
         notes.append(
-            "under Lees-Edwards HOOMD's ThermodynamicQuantities keeps the streaming velocity in the kinetic part of "
+            "under shear HOOMD's ThermodynamicQuantities keeps the streaming velocity in the kinetic part of "
             "pressure_tensor (the embedded engine removes it)."
         )
+        if any(s.deformer and s.deformer["kind"] == "BoxShear" for s in st_list):
+            notes.append(BOXSHEAR_NOTE)
     cut_max = max([p["r_cut"] for s in st_list for d in (s.dpd, s.morse, s.table) for p in d.values()] + [0.0])
     cut_min = min([p["r_cut"] for s in st_list for d in (s.dpd, s.morse, s.table) for p in d.values()] + [cut_max])
     nl = "Tree" if (cut_min > 0 and cut_max / cut_min > 2.0 and features.has_tree_nlist) else "Cell"
@@ -435,15 +502,28 @@ def hoomd_plan(scene, *, features: HoomdFeatures | None = None, table_depth: flo
 
 
 def _dpdmorse_params(scene, st, ai, aj, colloid):
-    """Parameters of the authors' DPDMorse for one pair (all on h; see EvaluatorPairDPDThermoDPDMorse.h)."""
+    """Parameters of the authors' DPDMorse for one pair (all on h; their law as measured, docs/sim.md).
+
+    Colloid pairs: one surface cutoff ``rcut`` for every term (their evaluator has no other), the largest of the
+    active terms' cutoffs (DPD r_c, lubrication cutoff, Morse 6/kappa); D0 = U0_ij already size-weighted
+    (``scaled_D0`` off); ``f_contact`` = f_c (their evaluator multiplies by ((a_i + a_j)/2)^3). Bead pairs:
+    A0 = 25 kT / r_sc, rcut = r_sc - a on h (their radius of type 0 is zero).
+    """
     ia = scene.interactions
     rc = ia.dpd_rc
     if colloid:
-        U0 = st.D0 * (ai + aj) / 2 if (ia.morse and st.D0 > 0) else 0.0
+        morse = ia.morse and st.D0 > 0
+        U0 = st.D0 * (ai + aj) / 2 if morse else 0.0
+        cuts = [rc if (ia.dpd and ia.dpd_gamma > 0) else 0.0, ia.lubrication_cutoff if ia.lubrication else 0.0,
+                ia.morse_cutoff / st.kappa if morse else 0.0,
+                ia.contact_range if (ia.contact and ia.contact_fc_kT > 0) else 0.0]
+        rcut = max(cuts)
+        if rcut <= 0:
+            return None
         return {"A0": 0.0, "gamma": ia.dpd_gamma if ia.dpd else 0.0, "D0": U0, "alpha": st.kappa, "r0": 0.0,
-                "eta": ia.eta0, "f_contact": ia.contact_fc_kT * ia.kT if ia.contact else 0.0, "a1": ai, "a2": aj,
-                "rcut": max(rc if ia.dpd else 0.0, ia.morse_cutoff / st.kappa, ia.lubrication_cutoff),
-                "r_cut": ai + aj + max(rc if ia.dpd else 0.0, ia.morse_cutoff / st.kappa, ia.lubrication_cutoff)}
+                "eta": ia.eta0 * ETA_MAP if ia.lubrication else 0.0,
+                "f_contact": ia.contact_fc_kT * ia.kT if ia.contact else 0.0, "a1": ai, "a2": aj,
+                "rcut": rcut, "r_cut": ai + aj + rcut}
     if not ia.dpd:
         return None
     ac = max(ai, aj)
@@ -483,6 +563,10 @@ def _stage_forces(h, plan: HoomdPlan, st: StagePlan, nl, kT: float):
             prm = st.morse.get(key)
             f.params[key] = ({"D0": prm["D0"], "alpha": prm["alpha"], "r0": prm["r0"]} if prm
                              else {"D0": 0.0, "alpha": 1.0, "r0": 0.0})
+            if "f_contact" in plan.features.morse_keys:
+                # the authors' Morse (measured): f_contact = 0 keeps the plain Morse law; it takes the gap from
+                # the particle diameters (r0 ignored), which gelnet sets to 2a, so h = r - (a_i + a_j) as here
+                f.params[key] = {**f.params[key], "f_contact": 0.0, "scaled_D0": False}
             f.r_cut[key] = prm["r_cut"] if prm else 0.0
         forces.append(f)
     if st.table:
@@ -512,9 +596,18 @@ def _method(h, plan: HoomdPlan, st: StagePlan, kT: float):
     return h.md.methods.ConstantVolume(filter=everyone, thermostat=None)
 
 
+def _box_shear(h, plan: HoomdPlan, st: StagePlan):
+    """The authors' ``hoomd.update.BoxShear`` for a shear stage (None for other stages or deformers)."""
+    if st.deformer is None or st.deformer.get("kind") != "BoxShear":
+        return None
+    # measured: the tilt grows by vinf deltaT / L_y per trigger, so deltaT = dt with a trigger every step
+    return h.update.BoxShear(trigger=h.trigger.Periodic(1), vinf=float(st.deformer["vinf"]), deltaT=float(plan.dt),
+                             flip=bool(st.deformer["flip"]))
+
+
 def _integrator(h, plan: HoomdPlan, st: StagePlan):
     md = h.md
-    if st.deformer is None:
+    if st.deformer is None or st.deformer.get("kind") == "BoxShear":
         return md.Integrator(dt=plan.dt)
     f = plan.features
     modname, clsname = f.deformer.rsplit(".", 2)[-2:]
@@ -569,7 +662,7 @@ def _box4(box):
 
 
 # ---------------------------------------------------------------------- engine interface
-def pair_forces_on(scene, stage, pos, typ, box, *, vel=None, device="cpu"):
+def pair_forces_on(scene, stage, pos, typ, box, *, vel=None, device="cpu", backend="auto"):
     """Deterministic pair forces of ``scene`` in ``stage`` on one configuration, computed by HOOMD-blue.
 
     Follows the engine interface (docs/sim.md): ``typ`` in gelnet's engine order (0 = S, 1 = L, 2 = W);
@@ -580,17 +673,22 @@ def pair_forces_on(scene, stage, pos, typ, box, *, vel=None, device="cpu"):
     -------
     forces : (N, 3) float64
     virial : (6,) float64
-        xx, xy, xz, yy, yz, zz, summed over particles. Stock ``md.pair.DPD`` has a conservative-only virial,
-        so with ``vel`` given the DPD drag is in ``forces`` but not in ``virial``.
+        xx, xy, xz, yy, yz, zz, summed over particles: HOOMD's own bookkeeping (measured on the authors' build:
+        ``DPDMorse`` leaves the contact and random forces out; ``md.pair.DPD`` holds conservative + dissipative).
+
+    Other parameters
+    ----------------
+    backend : {"auto", "authors", "stock"}
+        As :func:`hoomd_plan`.
     """
     h = _import_hoomd()
     scene = load_scene(scene)
     features = detect_features(h)
-    plan = hoomd_plan(scene, features=features)
+    plan = hoomd_plan(scene, features=features, backend=backend)
     st = next((s for s in plan.stages if s.name == stage.name), None)
     if st is None:
         raise ValueError(f"Stage {stage.name!r} is not a stage of scene {scene.name!r}.")
-    lub = [p for p in plan.problems if "lubrication" in p]
+    lub = [p for p in plan.problems if "lubrication" in p or "backend" in p]
     if lub:
         raise MissingDependencyError(lub[0])
     pos = np.asarray(pos, dtype=np.float64)
@@ -618,70 +716,114 @@ def pair_forces_on(scene, stage, pos, typ, box, *, vel=None, device="cpu"):
 
 
 # ---------------------------------------------------------------------- executor
-class _Logged:
-    """Values behind gelnet's custom log quantities (callables read the live simulation)."""
+class _Output:
+    """gelnet's own trajectory/log writer for a HOOMD run: the embedded engine's frames and log keys.
 
-    def __init__(self, plan: HoomdPlan, scene: Scene, sim, thermo, masses):
-        self.plan, self.sim, self.thermo, self.masses = plan, sim, thermo, masses
+    HOOMD's ``write.GSD`` on the authors' build writes no ``particles/diameter`` (measured), and its
+    ``pressure_tensor`` keeps the streaming velocity under shear; this writer takes HOOMD's state and
+    virial and writes what the embedded engine writes: types in gelnet's order (S, L[, W]), diameters 2a, the
+    kinetic part of the pressure tensor and the temperature from v - rate y x (3N - 3 degrees of freedom).
+    """
+
+    def __init__(self, plan: HoomdPlan, scene: Scene, sim, thermo, sysd, out: Path, mode: str):
+        from ._engine import _open_gsd
+
+        self.plan, self.scene, self.sim, self.thermo, self.sysd = plan, scene, sim, thermo, sysd
         self.bounds = np.cumsum([0] + [s.n_steps for s in plan.stages])
+        self.gsd = _open_gsd(out / scene.output.gsd, mode)
+        self.log = _open_gsd(out / scene.output.log, mode)
+        self.last_frame = self.last_log = -1
 
-    def stage_index(self):
-        step = int(self.sim.timestep)
+    def stage_index(self, step):
         k = int(np.searchsorted(self.bounds, step, side="right") - 1)
         return min(max(k, 0), len(self.plan.stages) - 1)
 
-    def strain(self):
-        step = int(self.sim.timestep)
+    def strain(self, step):
         total = 0.0
         for k, s in enumerate(self.plan.stages):
             lo, hi = self.bounds[k], self.bounds[k + 1]
             total += s.rate * self.plan.dt * max(0, min(step, hi) - lo)
         return total
 
-    def shear_rate(self):
-        return self.plan.stages[self.stage_index()].rate
+    def _frame(self, with_particles: bool):
+        import gsd.hoomd
 
-    def shear_stress(self):
-        return -float(np.asarray(self.thermo.pressure_tensor)[1])
-
-    def kappa(self):
-        return self.plan.stages[self.stage_index()].kappa
-
-    def time(self):
-        return int(self.sim.timestep) * self.plan.dt
-
-    def momentum(self):
+        step = int(self.sim.timestep)
         snap = self.sim.state.get_snapshot()
-        return (self.masses[:, None] * np.asarray(snap.particles.velocity, dtype=np.float64)).sum(axis=0)
+        box = np.asarray(snap.configuration.box, dtype=np.float64)
+        pos = np.asarray(snap.particles.position, dtype=np.float64)
+        vel = np.asarray(snap.particles.velocity, dtype=np.float64)
+        m = self.sysd["mass"]
+        k = self.stage_index(step)
+        # a step that ends a stage belongs to it (the embedded engine logs its last frame with that stage)
+        if k and step == self.bounds[k]:
+            k -= 1
+        st = self.plan.stages[k]
+        rate = st.rate
+        V = float(box[0] * box[1] * box[2])
+        kin_h = np.einsum("i,ia,ib->ab", m, vel, vel)
+        u = vel.copy()
+        u[:, 0] -= rate * pos[:, 1]
+        kin_g = np.einsum("i,ia,ib->ab", m, u, u)
+        six = lambda t: np.array([t[0, 0], t[0, 1], t[0, 2], t[1, 1], t[1, 2], t[2, 2]])  # noqa: E731
+        P_h = np.asarray(self.thermo.pressure_tensor, dtype=np.float64)
+        P = P_h + (six(kin_g) - six(kin_h)) / V  # HOOMD's virial, gelnet's kinetic part
+        T = float(np.einsum("i,ia,ia->", m, u, u) / max(3 * len(m) - 3, 1))
+        f = gsd.hoomd.Frame()
+        f.configuration.step = step
+        f.configuration.box = [float(b) for b in box]
+        if with_particles:
+            f.particles.N = len(m)
+            f.particles.types = list(self.sysd["types"])
+            f.particles.typeid = self.sysd["typ"].astype(np.uint32)
+            f.particles.diameter = (2 * self.sysd["radii"]).astype(np.float32)
+            f.particles.mass = m.astype(np.float32)
+            f.particles.position = pos.astype(np.float32)
+            f.particles.velocity = vel.astype(np.float32)
+            f.particles.image = np.asarray(snap.particles.image, dtype=np.int32)
+        f.log = {
+            "md/compute/ThermodynamicQuantities/pressure_tensor": P,
+            "md/compute/ThermodynamicQuantities/pressure": np.array([(P[0] + P[3] + P[5]) / 3]),
+            "md/compute/ThermodynamicQuantities/kinetic_temperature": np.array([T]),
+            "md/compute/ThermodynamicQuantities/potential_energy":
+                np.array([float(self.thermo.potential_energy)]),
+            "gelnet/strain": np.array([self.strain(step)]),
+            "gelnet/shear_rate": np.array([rate]),
+            "gelnet/shear_stress": np.array([-P[1]]),
+            "gelnet/stage": np.array([k], dtype=np.int64),
+            "gelnet/kappa": np.array([st.kappa]),
+            "gelnet/time": np.array([step * self.plan.dt]),
+            "gelnet/momentum": (m[:, None] * vel).sum(axis=0),
+        }
+        return f
 
+    def write(self, *, frame: bool, log: bool):
+        step = int(self.sim.timestep)
+        frame = frame and step != self.last_frame
+        log = log and step != self.last_log
+        if not (frame or log):
+            return
+        import gsd.hoomd
 
-def _logger(h, thermo, logged: _Logged):
-    lg = h.logging.Logger(categories=["scalar", "sequence"])
-    # namespace md/compute/ThermodynamicQuantities/<quantity>, the names the embedded engine writes
-    lg.add(thermo, quantities=["pressure_tensor", "pressure", "kinetic_temperature", "potential_energy"])
-    lg[("gelnet", "strain")] = (logged.strain, "scalar")
-    lg[("gelnet", "shear_rate")] = (logged.shear_rate, "scalar")
-    lg[("gelnet", "shear_stress")] = (logged.shear_stress, "scalar")
-    lg[("gelnet", "stage")] = (logged.stage_index, "scalar")
-    lg[("gelnet", "kappa")] = (logged.kappa, "scalar")
-    lg[("gelnet", "time")] = (logged.time, "scalar")
-    lg[("gelnet", "momentum")] = (logged.momentum, "sequence")
-    return lg
+        fr = self._frame(with_particles=frame)
+        if frame:
+            self.gsd.append(fr)
+            self.last_frame = step
+        if log:
+            lf = gsd.hoomd.Frame()
+            lf.configuration.step = fr.configuration.step
+            lf.configuration.box = fr.configuration.box
+            lf.log = fr.log
+            self.log.append(lf)
+            self.last_log = step
 
+    def flush(self):
+        self.gsd.flush()
+        self.log.flush()
 
-def _writers(h, scene: Scene, st: StagePlan, lg, out: Path, mode: str):
-    o = scene.output
-    fp = o.shear_frame_period if (st.rate and o.shear_frame_period) else o.frame_period
-    lp = o.shear_log_period if (st.rate and o.shear_log_period) else o.log_period
-    null = h.filter.Null() if hasattr(h.filter, "Null") else h.filter.All()
-    traj = h.write.GSD(trigger=h.trigger.Periodic(int(fp)), filename=str(out / o.gsd), filter=h.filter.All(),
-                       mode=mode, dynamic=["property", "momentum"], logger=lg)
-    log = h.write.GSD(trigger=h.trigger.Periodic(int(lp)), filename=str(out / o.log), filter=null, mode=mode,
-                      logger=lg)
-    restart = h.write.GSD(trigger=h.trigger.Periodic(int(o.checkpoint_period)), filename=str(out / RESTART),
-                          filter=h.filter.All(), mode="wb", truncate=True,
-                          dynamic=["property", "momentum", "attribute"])
-    return [traj, log, restart]
+    def close(self):
+        self.gsd.close()
+        self.log.close()
 
 
 def _truncate_after(path: Path, step: int) -> None:
@@ -701,22 +843,59 @@ def _truncate_after(path: Path, step: int) -> None:
     os.replace(tmp, path)
 
 
-def run_hoomd(scene, *, out, resume: bool = False, progress: bool = False, device: str = "auto"):
-    """Run a scene with HOOMD-blue: same protocol, run directory and GSD log names as the embedded engine.
+def _checkpoint(h, sim, out: Path) -> None:
+    """HOOMD's own restart file, written to a temporary name and moved into place (a kill leaves one whole file)."""
+    tmp = out / (RESTART + ".tmp")
+    h.write.GSD.write(state=sim.state, filename=str(tmp), filter=h.filter.All(), mode="wb")
+    os.replace(tmp, out / RESTART)
+
+
+def _restore_diameters(sim, plan: HoomdPlan, typ_names) -> None:
+    """Put the diameters back after ``create_state_from_gsd``: HOOMD's GSD files on the authors' build carry none
+    (measured), and their ``DPDMorse`` reads the radii from the diameters."""
+    snap = sim.state.get_snapshot()
+    if not hasattr(snap.particles, "diameter"):
+        return
+    d = np.array([2 * plan.radii[t] for t in typ_names])
+    if plan.backend == "authors-DPDMorse":
+        d = np.where(d == 0, 1.0, d)
+    snap.particles.diameter[:] = d
+    sim.state.set_snapshot(snap)
+
+
+def _next_multiple(step, period):
+    return (step // period + 1) * period
+
+
+def _advance(sim, n: int) -> None:
+    """``n`` steps, the virial computed on the last one only (the writers need it; HOOMD skips it otherwise)."""
+    if n > 1:
+        sim.always_compute_pressure = False
+        sim.run(n - 1)
+    sim.always_compute_pressure = True
+    sim.run(1)
+
+
+def run_hoomd(scene, *, out, resume: bool = False, progress: bool = False, device: str = "auto",
+              backend: str = "auto"):
+    """Run a scene with HOOMD-blue: same protocol, run directory and GSD files as the embedded engine.
 
     Parameters
     ----------
     scene : Scene, dict, shipped scene name or TOML path
     out : path
-        Run directory: scene.toml, trajectory.gsd / log.gsd (``hoomd.write.GSD`` with a logger holding
-        ``md/compute/ThermodynamicQuantities/{pressure_tensor, pressure, kinetic_temperature,
-        potential_energy}`` and ``gelnet/{strain, shear_rate, shear_stress, stage, kappa, time, momentum}``),
-        restart.gsd (HOOMD's restart file, rewritten every ``checkpoint_period``) and run.json.
+        Run directory: scene.toml, trajectory.gsd / log.gsd (written by gelnet from HOOMD's state, the embedded
+        engine's schema: types S, L[, W], diameters, ``md/compute/ThermodynamicQuantities/{pressure_tensor,
+        pressure, kinetic_temperature, potential_energy}`` and ``gelnet/{strain, shear_rate, shear_stress, stage,
+        kappa, time, momentum}``), restart.gsd (HOOMD's own, rewritten every ``checkpoint_period`` and at each
+        stage end) and run.json.
     resume : bool
         Continue from restart.gsd (``Simulation.create_state_from_gsd``); frames after its step are dropped.
     progress : bool
         Progress and ETA on stderr.
     device : {"auto", "cpu", "gpu"}
+    backend : {"auto", "authors", "stock"}
+        As :func:`hoomd_plan` (default: the authors' ``DPDMorse`` where their build is installed).
 
     Returns
     -------
@@ -725,9 +904,9 @@ def run_hoomd(scene, *, out, resume: bool = False, progress: bool = False, devic
     Raises
     ------
     MissingDependencyError
-        HOOMD-blue is missing (it is not on PyPI: ``conda install -c conda-forge hoomd``), or the scene needs what
-        the installed HOOMD cannot do (lubrication without the authors' build; shear without a Lees-Edwards
-        deformer; shear of the implicit solvent).
+        HOOMD-blue is missing (it is not on PyPI), or the scene needs what the installed HOOMD cannot do
+        (lubrication without the authors' build; shear without a Lees-Edwards deformer or ``BoxShear``; shear of
+        the implicit solvent).
     SimulationError
         Existing output without ``resume``.
 
@@ -735,85 +914,101 @@ def run_hoomd(scene, *, out, resume: bool = False, progress: bool = False, devic
     -----
     The start is gelnet's own :func:`~gelnet.sim.random_placement` with the embedded engine's random stream, so
     both engines start from the same configuration. HOOMD's noise differs (its own counter-based RNG, seed
-    reduced to 16 bits).
+    reduced to 16 bits). Frames and logs fall on the same steps as the embedded engine's (multiples of the
+    periods, every stage end, step 0). The pressure tensor is HOOMD's virial with gelnet's kinetic part (the
+    streaming velocity removed); which pair forces HOOMD's virial holds is in docs/sim.md.
     """
-    from ._engine import SCENE_FILE, STATUS_FILE, SimulationError, SimulationResult, _Run, _write_status, check_fresh_out
+    from ._engine import SCENE_FILE, STATUS_FILE, SimulationResult, _Run, _write_status, check_fresh_out
 
     h = _import_hoomd()
     scene = load_scene(scene)
     features = detect_features(h)
-    plan = hoomd_plan(scene, features=features)
+    plan = hoomd_plan(scene, features=features, backend=backend)
     if plan.problems:
         raise MissingDependencyError(" ".join(plan.problems))
-    for note in plan.notes:
-        if note.startswith("authors'"):
-            warnings.warn(note, GelnetWarning, stacklevel=2)
+    if plan.backend == "authors-DPDMorse" and scene.interactions.lubrication and any(s.kT > 0 for s in plan.stages):
+        warnings.warn(AUTHORS_NOTE, GelnetWarning, stacklevel=2)  # their lubrication noise breaks FDT
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     restart = out / RESTART
     r = _Run(scene, out, progress=False)  # the embedded engine's set-up: same types, masses, placement
     typ_names = [ENGINE_TYPES[int(t)] for t in r.sysd["typ"]]
-    masses = np.array([plan.masses[t] for t in typ_names])
     sim = h.Simulation(device=_device(h, device), seed=plan.seed)
     if resume and restart.exists():
         sim.create_state_from_gsd(filename=str(restart))
+        _restore_diameters(sim, plan, typ_names)
         step0 = int(sim.timestep)
         _truncate_after(out / scene.output.gsd, step0)
         _truncate_after(out / scene.output.log, step0)
-        mode, resumed = "ab", True
+        mode, resumed = "a", True
     else:
         if not resume:
             check_fresh_out(out, scene, restart, out / STATUS_FILE)
         scene.write(out / SCENE_FILE)
         r.place()
         sim.create_state_from_snapshot(_snapshot(h, plan, r.pos, r.vel, typ_names, r.box))
-        step0, mode, resumed = 0, "wb", False
+        step0, mode, resumed = 0, "w", False
     thermo = h.md.compute.ThermodynamicQuantities(filter=h.filter.All())
-    logged = _Logged(plan, scene, sim, thermo, masses)
-    lg = _logger(h, thermo, logged)
+    sim.operations.computes.append(thermo)
+    output = _Output(plan, scene, sim, thermo, r.sysd, out, mode)
     nl = _nlist(h, plan)
     _write_status(out, scene, "running", step0)
     t0 = time.perf_counter()
-    total = int(logged.bounds[-1])
+    bounds = output.bounds
+    total = int(bounds[-1])
     last_print = t0
-    for k, st in enumerate(plan.stages):
-        lo, hi = int(logged.bounds[k]), int(logged.bounds[k + 1])
-        if sim.timestep >= hi:
-            continue
-        entering = sim.timestep == lo
-        if entering and st.rate and not (k and plan.stages[k - 1].rate == st.rate):
-            # the solvent is taken to be in steady shear from the start (as the embedded engine)
-            snap = sim.state.get_snapshot()
-            prev = plan.stages[k - 1].rate if k else 0.0
-            snap.particles.velocity[:, 0] += (st.rate - prev) * snap.particles.position[:, 1]
-            sim.state.set_snapshot(snap)
-        integ = _integrator(h, plan, st)
-        integ.forces.extend(_stage_forces(h, plan, st, nl, st.kT))
-        integ.methods.append(_method(h, plan, st, st.kT))
-        sim.operations.integrator = integ
-        sim.operations.writers.clear()
-        for w in _writers(h, scene, st, lg, out, mode):
-            sim.operations.writers.append(w)
-        mode = "ab"
-        if thermo not in sim.operations.computes:
-            sim.operations.computes.append(thermo)
-        while sim.timestep < hi:
-            chunk = int(min(hi - sim.timestep, 5000))
-            sim.run(chunk)
-            now = time.perf_counter()
-            if progress and now - last_print > 2.0:
-                last_print = now
-                rate = (sim.timestep - step0) / max(now - t0, 1e-9)
-                eta = (total - sim.timestep) / max(rate, 1e-9)
-                print(f"[gelnet simulate] hoomd {st.name:<11s} step {sim.timestep:>9d}/{total} {rate:8.0f} steps/s "
-                      f"ETA {int(eta) // 60}:{int(eta) % 60:02d}", file=sys.stderr, flush=True)
-    # the last state, whatever the periods (the embedded engine writes one at every stage end)
-    last = h.write.GSD
-    if hasattr(last, "write"):
-        last.write(state=sim.state, filename=str(out / RESTART), filter=h.filter.All(), mode="wb")
-    for w in list(sim.operations.writers):
-        if hasattr(w, "flush"):
-            w.flush()
+    shear_updaters = []
+    o = scene.output
+    try:
+        for k, st in enumerate(plan.stages):
+            lo, hi = int(bounds[k]), int(bounds[k + 1])
+            if sim.timestep >= hi:
+                continue
+            entering = sim.timestep == lo
+            if entering and st.rate and not (k and plan.stages[k - 1].rate == st.rate):
+                # the solvent is taken to be in steady shear from the start (as the embedded engine)
+                snap = sim.state.get_snapshot()
+                prev = plan.stages[k - 1].rate if k else 0.0
+                snap.particles.velocity[:, 0] += (st.rate - prev) * snap.particles.position[:, 1]
+                sim.state.set_snapshot(snap)
+            integ = _integrator(h, plan, st)
+            integ.forces.extend(_stage_forces(h, plan, st, nl, st.kT))
+            integ.methods.append(_method(h, plan, st, st.kT))
+            sim.operations.integrator = integ
+            for u in shear_updaters:
+                sim.operations.updaters.remove(u)
+            shear_updaters = [u for u in (_box_shear(h, plan, st),) if u is not None]
+            for u in shear_updaters:
+                sim.operations.updaters.append(u)
+            if sim.timestep == 0:
+                sim.always_compute_pressure = True
+                sim.run(0)
+                output.write(frame=True, log=True)
+            fp = o.shear_frame_period if (st.rate and o.shear_frame_period) else o.frame_period
+            lp = o.shear_log_period if (st.rate and o.shear_log_period) else o.log_period
+            cp = o.checkpoint_period
+            while sim.timestep < hi:
+                step = int(sim.timestep)
+                nxt = min(hi, _next_multiple(step, fp), _next_multiple(step, lp), _next_multiple(step, cp),
+                          step + 5000)
+                _advance(sim, nxt - step)
+                output.write(frame=nxt % fp == 0, log=nxt % lp == 0)
+                if nxt % cp == 0 and nxt < hi:
+                    output.flush()
+                    _checkpoint(h, sim, out)
+                now = time.perf_counter()
+                if progress and now - last_print > 2.0:
+                    last_print = now
+                    rate = (sim.timestep - step0) / max(now - t0, 1e-9)
+                    eta = (total - sim.timestep) / max(rate, 1e-9)
+                    print(f"[gelnet simulate] hoomd {st.name:<11s} step {sim.timestep:>9d}/{total} "
+                          f"{rate:8.0f} steps/s ETA {int(eta) // 60}:{int(eta) % 60:02d}", file=sys.stderr,
+                          flush=True)
+            output.write(frame=True, log=True)  # every stage end, as the embedded engine
+            output.flush()
+            _checkpoint(h, sim, out)
+    finally:
+        output.close()
     wall = time.perf_counter() - t0
     _write_status(out, scene, "complete", int(sim.timestep), wall=wall)
     n = len(typ_names)

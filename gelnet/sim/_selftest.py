@@ -164,6 +164,13 @@ def _engine_forces(engine):
     return _hoomd.pair_forces_on, None
 
 
+def _hoomd_authors() -> bool:
+    """The installed HOOMD-blue is the authors' build (``hoomd.md.pair.DPDMorse``)."""
+    from ._hoomd import detect_features
+
+    return detect_features().authors_dpdmorse
+
+
 def _box(L):
     from ..box import Box
 
@@ -198,6 +205,8 @@ def force_rows(engine, fn):
     e = np.array([0.3, -0.5, 0.8]) / math.sqrt(0.98)
     o = np.array([0.1, 0.2, 0.3])
     exact = engine == "embedded"
+    # the authors' DPDMorse (measured): at h <= 0 only the contact force acts (their convention, docs/sim.md)
+    contact_only_overlap = engine == "hoomd" and _hoomd_authors()
     for sc, label in ((implicit, "morse+contact"),):
         ia = sc.interactions
         st = stages(sc)[1]
@@ -208,10 +217,14 @@ def force_rows(engine, fn):
                 pos = np.array([o + (ai + aj + h) * e, o])
                 F, _ = fn(sc, st, pos, np.array([ti, tj]), _box(sc.system.L))
                 want = _colloid_pair(ia, st, ai, aj, h)
-                in_table = 0 < h < ia.contact_range and not exact
+                note = ""
+                if contact_only_overlap and h <= 0:
+                    want = _contact(h, ai, aj, ia.contact_fc_kT * ia.kT, ia.contact_range)
+                    note = "authors' convention: contact only at h <= 0"
+                in_table = 0 < h < ia.contact_range and not exact and not contact_only_overlap
                 tol = 1e-9 if exact else (2e-4 if in_table else 1e-6)
                 rows.append(_row(label, "SL"[ti] + "SL"[tj], h, want, F[0], e, tol, fc * ((ai + aj) / 2) ** 3 * 1e-6,
-                                 "table interpolation" if in_table else ""))
+                                 "table interpolation" if in_table else note))
         # three particles: S, S, L; the force on particle 0 against the sum of its two pair formulas
         a = [sc.system.a_small, sc.system.a_small, sc.system.a_large]
         p1 = o + (2 + 0.01) * np.array([1.0, 0, 0])
@@ -227,17 +240,20 @@ def force_rows(engine, fn):
         tol = (1e-9 if exact else 1e-6) * max(float(np.linalg.norm(want)), 1.0)
         rows.append(SelftestRow("three particles", "S+S+L", float("nan"), float(np.linalg.norm(want)),
                                 float(np.linalg.norm(F[0])), err, tol, bool(err <= tol)))
-    # lubrication (embedded only: LAMMPS and stock HOOMD run CM-DPD without squeeze lubrication)
+    # lubrication (embedded and the authors' HOOMD build: LAMMPS and stock HOOMD run CM-DPD without it)
     ia = lub.interactions
     st = stages(lub)[1]
-    if exact:
+    if exact or contact_only_overlap:
+        lub = lub.replace(**{"interactions.morse_cutoff": ia.lubrication_cutoff * st.kappa})  # one cutoff: theirs
+        ia = lub.interactions
         for h in (0.0005, 0.01, 0.3):
             v = np.zeros((2, 3))
             v[0] = 0.2 * e
             pos = np.array([o + (2 + h) * e, o])
+            tol_lub = 1e-9 if exact else 1e-6
             F, _ = fn(lub, st, pos, np.array([0, 0]), _box(lub.system.L), vel=v)
             want = _colloid_pair(ia, st, 1.0, 1.0, h, ev=0.2, lub=True)
-            rows.append(_row("lubrication", "SS", h, want, F[0], e, 1e-9, 1e-6))
+            rows.append(_row("lubrication", "SS", h, want, F[0], e, tol_lub, 1e-6))
     # DPD: bead-bead, colloid-bead (conservative), drag with a relative velocity, colloid-colloid drag on h
     ia = explicit.interactions
     st = stages(explicit)[1]

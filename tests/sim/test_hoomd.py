@@ -131,7 +131,7 @@ def test_methods_per_fidelity_and_stage():
     assert pe.stages[0].method == "Langevin" and pe.stages[1].method == "ConstantVolume"
     assert pe.stages[0].langevin_gamma["W"] == pytest.approx(10.0)
     assert pe.nlist == "Tree" and pe.types == ("S", "L", "W")
-    assert any("conservative force in the virial" in n for n in pe.notes)
+    assert any("virial" in n for n in pe.notes)
 
 
 def test_quench_changes_kT_kappa_and_dpd_A():
@@ -149,17 +149,27 @@ def test_refusals_lubrication_shear_and_implicit_shear():
     sh = {"equilibrate": 0.01, "gelate": 0.01, "shear": {"strain": 0.01, "rate": 0.1}}
     no_le = H.hoomd_plan(_explicit(protocol=sh))
     assert any("BoxResize is not Lees-Edwards" in p for p in no_le.problems)
-    assert no_le.stages[-1].deformer == {"shear_rate": 0.1, "max_tilt": 0.5}
+    assert no_le.stages[-1].deformer is None
     ok = H.hoomd_plan(_explicit(protocol=sh), features=LE72)
     assert ok.problems == ()
+    assert ok.stages[-1].deformer == {"kind": "LeesEdwardsBoxDeformer", "shear_rate": 0.1, "max_tilt": 0.5}
+    bs = H.hoomd_plan(_explicit(protocol=sh), features=H.HoomdFeatures(authors_dpdmorse=True, box_shear=True))
+    assert bs.problems == () and bs.stages[-1].deformer["kind"] == "BoxShear"
+    assert bs.stages[-1].deformer["vinf"] == pytest.approx(0.1 * bs_L(sh))
     imp = H.hoomd_plan(_implicit(protocol=sh), features=LE72)
     assert len(imp.problems) == 1 and "Langevin drag" in imp.problems[0]
     authors = H.hoomd_plan(_implicit(interactions={"lubrication": True}),
                            features=H.HoomdFeatures(authors_dpdmorse=True))
     assert authors.problems == () and authors.backend == "authors-DPDMorse" and authors.types[0] == "W"
     p = authors.stages[1].dpdmorse[("S", "L")]
-    assert p["eta"] == 0.3 and p["a1"] + p["a2"] == 3.0 and p["D0"] == pytest.approx(1.8)
+    assert p["eta"] == pytest.approx(0.3 * (3 * math.pi / 8) / 1.178225, rel=1e-15)
+    assert p["a1"] + p["a2"] == 3.0 and p["D0"] == pytest.approx(1.8)
+    assert p["rcut"] == pytest.approx(1.0)  # one cutoff for every term: the lubrication range
     assert p["f_contact"] == pytest.approx(1e3) and p["r0"] == 0.0
+
+
+def bs_L(protocol):
+    return _explicit(protocol=protocol).system.L
 
 
 def test_plan_dataframe_and_seed():
@@ -232,6 +242,7 @@ def make_fake_hoomd(*, deformer=None, dpdmorse=False, version="5.0.0"):
             self.integrator = None
             self.writers = []
             self.computes = []
+            self.updaters = []
 
     class Simulation:
         def __init__(self, device, seed=None):
@@ -254,7 +265,7 @@ def make_fake_hoomd(*, deformer=None, dpdmorse=False, version="5.0.0"):
             integ = self.operations.integrator
             rec("run", steps=steps, timestep=self.timestep, forces=[type(f).__name__ for f in integ.forces],
                 methods=[type(m).__name__ for m in integ.methods], n_writers=len(self.operations.writers))
-            if steps == 0:  # pair_forces_on: evaluate HOOMD's documented force laws
+            if steps == 0 and not self.operations.computes:  # pair_forces_on: HOOMD's documented force laws
                 for f in integ.forces:
                     f._evaluate(self)
             for w in self.operations.writers:
@@ -276,11 +287,19 @@ def make_fake_hoomd(*, deformer=None, dpdmorse=False, version="5.0.0"):
         @staticmethod
         def write(state, filename, filter="All", mode="wb", logger=None):
             rec("write.GSD.write", filename=filename, mode=mode)
+            with open(filename, "wb") as fh:  # the fake's restart file: a marker (its state is in attributes)
+                fh.write(b"fake restart")
 
         def flush(self):
             pass
 
     h.write = SimpleNamespace(GSD=GSD)
+
+    class BoxShear:
+        def __init__(self, trigger, vinf, deltaT, flip, filter="All"):  # noqa: N803 (the authors' names)
+            rec("BoxShear", trigger=trigger, vinf=vinf, deltaT=deltaT, flip=flip)
+
+    h.update = SimpleNamespace(BoxShear=BoxShear) if dpdmorse else SimpleNamespace()
 
     class Logger(dict):
         def __init__(self, categories=None):
@@ -530,6 +549,8 @@ def _ref_forces(sc, st, pos, typ, vel, L):
 
 # ---------------------------------------------------------------------- executor through the fake
 def test_run_hoomd_call_sequence(fake_hoomd, tmp_path):
+    import gsd.hoomd
+
     h = fake_hoomd()
     sc = _implicit(output={"frame_period": 10, "log_period": 5, "checkpoint_period": 10})
     res = gs.run(sc, engine="hoomd", out=tmp_path / "run")
@@ -541,43 +562,43 @@ def test_run_hoomd_call_sequence(fake_hoomd, tmp_path):
     assert list(np.bincount(st0["typeid"])) == [sc.system.n_small, sc.system.n_large]
     runs = _names(calls, "run")
     plan = H.hoomd_plan(sc)
-    assert sum(r["steps"] for r in runs) == sum(s.n_steps for s in plan.stages)
+    total = sum(s.n_steps for s in plan.stages)
+    assert sum(r["steps"] for r in runs) == total
     assert runs[0]["forces"] == ["Table"] and runs[0]["methods"] == ["Langevin"]
     assert runs[-1]["forces"] == ["Morse", "Table"]
     lang = _names(calls, "Langevin")
     assert [x["kT"] for x in lang] == [0.1, 0.1]
-    gsd = _names(calls, "write.GSD")
-    files = {(g["filename"].rsplit("/", 1)[-1], g["mode"]) for g in gsd}
-    assert ("trajectory.gsd", "wb") in files and ("trajectory.gsd", "ab") in files and ("restart.gsd", "wb") in files
-    traj = [g for g in gsd if g["filename"].endswith("trajectory.gsd")][0]
-    assert traj["trigger"] == ("Periodic", 10) and traj["dynamic"] == ["property", "momentum"] and traj["logger"]
-    assert [g for g in gsd if g["filename"].endswith("log.gsd")][0]["filter"] == "Null"
+    # HOOMD writes only its restart file; trajectory and log are gelnet's, on the embedded engine's steps
+    assert {g["filename"].rsplit("/", 1)[-1] for g in _names(calls, "write.GSD.write")} == {"restart.gsd.tmp"}
+    with gsd.hoomd.open(str(res.trajectory)) as f:
+        steps = [int(fr.configuration.step) for fr in f]
+        assert list(f[0].particles.types) == ["S", "L"] and f[0].particles.N == n
+        assert set(np.round(f[0].particles.diameter, 6)) == {2.0, 4.0}
+    assert steps == sorted(set(list(range(0, total + 1, 10)) + [plan.stages[0].n_steps, total]))
+    with gsd.hoomd.open(str(res.log)) as f:
+        assert [int(fr.configuration.step) for fr in f][:3] == [0, 5, 10]
     assert _names(calls, "Tree") or _names(calls, "Cell")
-    assert (tmp_path / "run" / "scene.toml").exists()
+    assert (tmp_path / "run" / "scene.toml").exists() and (tmp_path / "run" / "restart.gsd").exists()
     assert '"complete"' in (tmp_path / "run" / "run.json").read_text()
-    assert res.n_colloids == n and res.n_steps == sum(s.n_steps for s in plan.stages)
+    assert res.n_colloids == n and res.n_steps == total
 
 
-def test_run_hoomd_logger_names_and_values(fake_hoomd, tmp_path):
-    h = fake_hoomd()
+def test_run_hoomd_log_names_and_values(fake_hoomd, tmp_path):
+    import gsd.hoomd
+
+    fake_hoomd()
     sc = _implicit(output={"frame_period": 10, "log_period": 5, "checkpoint_period": 10})
-    captured = {}
-    orig = h.logging.Logger
-
-    class L(orig):
-        def _evaluate(self):
-            super()._evaluate()
-            captured.update(self.values)
-
-    h.logging.Logger = L
-    gs.run(sc, engine="hoomd", out=tmp_path / "run")
-    keys = set(captured)
+    res = gs.run(sc, engine="hoomd", out=tmp_path / "run")
+    with gsd.hoomd.open(str(res.log)) as f:
+        log = f[-1].log
     want = {f"md/compute/ThermodynamicQuantities/{q}" for q in
             ("pressure_tensor", "pressure", "kinetic_temperature", "potential_energy")}
     want |= {f"gelnet/{q}" for q in ("strain", "shear_rate", "shear_stress", "stage", "kappa", "time", "momentum")}
-    assert want <= keys
-    assert captured["gelnet/shear_stress"] == -1.0  # -P_xy of the fake thermo (0, 1, 2, ...)
-    assert captured["gelnet/strain"] == 0.0 and captured["gelnet/momentum"].shape == (3,)
+    assert want <= set(log)
+    # the fake's virial is P = (0, 1, ..., 5) with HOOMD's kinetic part; gelnet swaps in its own kinetic part
+    # (the same here: no shear), so -P_xy = -1 up to the fake's zero velocities
+    assert float(log["gelnet/shear_stress"][0]) == pytest.approx(-1.0)
+    assert float(log["gelnet/strain"][0]) == 0.0 and np.asarray(log["gelnet/momentum"]).shape == (3,)
 
 
 def test_run_hoomd_shear_with_deformer(fake_hoomd, tmp_path):
@@ -591,6 +612,7 @@ def test_run_hoomd_shear_with_deformer(fake_hoomd, tmp_path):
     assert "deformer" in integ[-1] and all("deformer" not in x for x in integ[:-1])
     assert [r["methods"] for r in _names(h.calls, "run")][-1] == ["ConstantVolume"]
     assert _names(h.calls, "run")[-1]["forces"] == ["DPD", "Morse", "Table"]
+    assert not _names(h.calls, "BoxShear")
     # the affine start profile u = rate y x
     sv = _names(h.calls, "State.set_snapshot")
     assert len(sv) == 1
@@ -637,6 +659,16 @@ def test_run_hoomd_resume_from_restart(fake_hoomd, tmp_path):
     assert res.resumed and not _names(h.calls, "create_state_from_snapshot")
 
 
+def test_authors_build_shears_with_box_shear(fake_hoomd, tmp_path):
+    h = fake_hoomd(dpdmorse=True)
+    sc = _explicit(protocol={"equilibrate": 0.002, "gelate": 0.002, "shear": {"strain": 0.0005, "rate": 0.1}},
+                   output={"frame_period": 1, "log_period": 1, "checkpoint_period": 1})
+    gs.run(sc, engine="hoomd", out=tmp_path / "s")
+    assert _names(h.calls, "BoxShear") == [{"trigger": ("Periodic", 1), "vinf": pytest.approx(0.1 * 15.0),
+                                            "deltaT": 1e-3, "flip": True}]
+    assert _names(h.calls, "run")[-1]["forces"] == ["DPDMorse"]
+
+
 def test_authors_build_gets_dpdmorse(fake_hoomd, tmp_path):
     h = fake_hoomd(dpdmorse=True)
     sc = _implicit(interactions={"lubrication": True})
@@ -646,14 +678,27 @@ def test_authors_build_gets_dpdmorse(fake_hoomd, tmp_path):
     assert _names(h.calls, "create_state_from_snapshot")[0]["types"] == ["W", "S", "L"]
 
 
-# ---------------------------------------------------------------------- real HOOMD (skipped here)
+# ---------------------------------------------------------------------- real HOOMD
+def test_vendored_hoomd_is_installed():
+    """Where the authors' wheel is vendored (CI), it must be the installed HOOMD-blue (tests/conftest.py)."""
+    from conftest import HOOMD_REQUIRED
+
+    if not HOOMD_REQUIRED:
+        pytest.skip("no vendored HOOMD-blue wheel beside this checkout and GELNET_REQUIRE_HOOMD unset")
+    import hoomd
+
+    assert hoomd.version.version == "4.2.1"
+    f = H.detect_features(hoomd)
+    assert f.authors_dpdmorse and f.box_shear and "f_contact" in f.morse_keys and f.deformer is None
+
+
 @needs_hoomd
 def test_real_hoomd_two_particle_forces():
     sc = _implicit()
     st = stages(sc)[1]
     for h in (-0.005, 0.0005, 0.01, 0.05):
         pos = _two(1.0, 2.0, h)
-        F, _ = H.pair_forces_on(sc, st, pos, np.array([0, 1]), gs_box(16.0))
+        F, _ = H.pair_forces_on(sc, st, pos, np.array([0, 1]), gs_box(16.0), backend="stock")
         Fr, _ = _ref_forces(sc, st, pos, np.array([0, 1]), np.zeros((2, 3)), 16.0)
         np.testing.assert_allclose(F, Fr, rtol=2e-4, atol=1e-3)
 

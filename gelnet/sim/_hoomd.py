@@ -292,6 +292,9 @@ class HoomdPlan:
     stages : tuple of StagePlan
     problems : tuple of str
         Reasons :func:`run_hoomd` refuses this plan with the detected features (empty = runnable).
+    kT_sys : float
+        ``sys_kT`` of the authors' ``DPDMorse`` (the scene's kT): their overlap Morse uses D0 = 10 sys_kT
+        where D0 = 0 and f_contact = 0 (measured).
     notes : tuple of str
         What the run differs in from the CM-DPD law (e.g. the conservative-only DPD virial).
     """
@@ -308,6 +311,7 @@ class HoomdPlan:
     problems: tuple
     notes: tuple
     features: HoomdFeatures
+    kT_sys: float = 0.1
 
     def to_dataframe(self):
         """One row per (stage, HOOMD object, pair or type) with its parameters (arrays summarised by length)."""
@@ -498,7 +502,7 @@ def hoomd_plan(scene, *, features: HoomdFeatures | None = None, backend: str = "
     return HoomdPlan(types=types, radii={t: a[t] for t in types}, masses={t: m[t] for t in types},
                      dt=scene.protocol.dt, seed=int(scene.protocol.seed) & 0xFFFF, nlist=nl, buffer=0.4,
                      backend=backend, stages=tuple(st_list), problems=tuple(dict.fromkeys(problems)),
-                     notes=tuple(notes), features=features)
+                     notes=tuple(notes), features=features, kT_sys=float(ia.kT))
 
 
 def _dpdmorse_params(scene, st, ai, aj, colloid):
@@ -538,7 +542,8 @@ def _stage_forces(h, plan: HoomdPlan, st: StagePlan, nl, kT: float):
     md = h.md
     forces = []
     if st.dpdmorse:
-        f = md.pair.DPDMorse(nlist=nl, kT=kT, default_r_cut=0.0)
+        # sys_kT (measured): D0 of their overlap Morse where D0 = 0 and f_contact = 0 is 10 sys_kT
+        f = md.pair.DPDMorse(nlist=nl, kT=kT, default_r_cut=0.0, sys_kT=float(plan.kT_sys))
         for key in _pairs(plan.types):
             prm = st.dpdmorse.get(key)
             if prm is None:
@@ -549,12 +554,22 @@ def _stage_forces(h, plan: HoomdPlan, st: StagePlan, nl, kT: float):
                 f.params[key] = {k: v for k, v in prm.items() if k != "r_cut"}
                 f.r_cut[key] = prm["r_cut"]
         return [f]
-    if st.dpd:
-        # hoomd/md/pair/pair.py (4.x): DPD(nlist, kT, default_r_cut=None); params A, gamma
+    if st.dpd and all(p["gamma"] == 0 for p in st.dpd.values()):
+        # HOOMD refuses gamma = 0 in DPD ("try using DPDConservative"): the repulsion alone, if any
+        if any(p["A"] != 0 for p in st.dpd.values()):
+            f = md.pair.DPDConservative(nlist=nl, default_r_cut=0.0)
+            for key in _pairs(plan.types):
+                prm = st.dpd.get(key)
+                f.params[key] = {"A": prm["A"] if prm else 0.0}
+                f.r_cut[key] = prm["r_cut"] if prm else 0.0
+            forces.append(f)
+    elif st.dpd:
+        # hoomd/md/pair/pair.py (4.x): DPD(nlist, kT, default_r_cut=None); params A, gamma (gamma = 0 refused:
+        # pairs without DPD get gamma = 1 and r_cut = 0, i.e. off)
         f = md.pair.DPD(nlist=nl, kT=kT, default_r_cut=0.0)
         for key in _pairs(plan.types):
             prm = st.dpd.get(key)
-            f.params[key] = {"A": prm["A"], "gamma": prm["gamma"]} if prm else {"A": 0.0, "gamma": 0.0}
+            f.params[key] = {"A": prm["A"], "gamma": prm["gamma"]} if prm else {"A": 0.0, "gamma": 1.0}
             f.r_cut[key] = prm["r_cut"] if prm else 0.0
         forces.append(f)
     if st.morse:

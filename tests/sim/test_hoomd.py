@@ -409,7 +409,7 @@ def make_fake_hoomd(*, deformer=None, dpdmorse=False, version="5.0.0"):
     pair_ns = {"DPD": DPD, "Morse": Morse, "Table": Table}
     if dpdmorse:
         class DPDMorse(_Pair):
-            def __init__(self, nlist, kT, default_r_cut=None):
+            def __init__(self, nlist, kT, default_r_cut=None, sys_kT=None):  # noqa: N803 (the authors' names)
                 super().__init__(nlist, default_r_cut=default_r_cut, kT=kT)
 
             def _law(self, prm, rc, r, edv):

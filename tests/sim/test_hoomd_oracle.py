@@ -361,3 +361,55 @@ def test_stock_contact_table(seed):
         err = np.max(np.abs(Fh[[p, q]] - Fg[[p, q]]))
         bound = 1e-10 * fc * s3 if hh <= 0 else 7.6e-5 * fc * s3
         assert err <= bound, (hh, err, bound)
+
+
+# ---------------------------------------------------------------------- runs on the real build
+def _small_run_scene(**kw):
+    d = {"name": "hoomd-run", "engine": "hoomd", "system": {"L": 16.0},
+         "protocol": {"seed": 4, "equilibrate": 0.1, "gelate": 0.4},
+         "output": {"frame_period": 100, "log_period": 50, "checkpoint_period": 200}}
+    d.update(kw)
+    return gs.Scene.from_dict(d)
+
+
+def test_real_run_writes_embedded_schema_and_resumes(tmp_path, monkeypatch):
+    """A HOOMD run killed mid-stage resumes from restart.gsd; frames and logs land on the embedded engine's steps
+    with its schema (types, diameters, log keys), and gelnet.io reads them."""
+    import gsd.hoomd
+
+    sc = _small_run_scene()
+    full = gs.run(sc, engine="hoomd", out=tmp_path / "full")
+    emb = gs.run(sc, engine="embedded", out=tmp_path / "emb")
+    with gsd.hoomd.open(str(full.trajectory)) as a, gsd.hoomd.open(str(emb.trajectory)) as b:
+        assert [int(f.configuration.step) for f in a] == [int(f.configuration.step) for f in b]
+        assert list(a[0].particles.types) == list(b[0].particles.types)
+        np.testing.assert_array_equal(a[0].particles.diameter, b[0].particles.diameter)
+        np.testing.assert_array_equal(a[0].particles.typeid, b[0].particles.typeid)
+        np.testing.assert_allclose(a[0].particles.position, b[0].particles.position, atol=1e-5)  # same start
+    with gsd.hoomd.open(str(full.log)) as a, gsd.hoomd.open(str(emb.log)) as b:
+        assert [int(f.configuration.step) for f in a] == [int(f.configuration.step) for f in b]
+        assert set(a[-1].log) == set(b[-1].log)
+    fr = gelnet.io.read_frame(full.trajectory)
+    assert fr.positions.shape[0] == sc.system.n_colloids and np.all(np.isfinite(fr.positions))
+
+    calls = {"n": 0}
+    real = H._advance
+
+    def killing(sim, n):
+        calls["n"] += 1
+        if calls["n"] == 5:  # after the checkpoint at step 200, mid-gelation
+            raise KeyboardInterrupt
+        real(sim, n)
+
+    monkeypatch.setattr(H, "_advance", killing)
+    with pytest.raises(KeyboardInterrupt):
+        gs.run(sc, engine="hoomd", out=tmp_path / "cut")
+    monkeypatch.setattr(H, "_advance", real)
+    with gsd.hoomd.open(str(tmp_path / "cut" / "restart.gsd")) as f:
+        assert int(f[0].configuration.step) == 200
+    res = gs.run(sc, engine="hoomd", out=tmp_path / "cut", resume=True)
+    assert res.resumed and res.n_steps == full.n_steps
+    with gsd.hoomd.open(str(res.trajectory)) as a, gsd.hoomd.open(str(full.trajectory)) as b:
+        assert [int(f.configuration.step) for f in a] == [int(f.configuration.step) for f in b]
+        # the resumed state restarts from HOOMD's float32 restart file: close, not bitwise
+        np.testing.assert_allclose(a[-1].particles.position, b[-1].particles.position, atol=0.05)

@@ -65,7 +65,7 @@ def test_strain_is_separate_from_tilt():
 
 
 def test_as_frame_tuple():
-    from gelnet.frame import as_frame
+    from gelnet.io import as_frame
 
     f = as_frame((gelnet.Box.cube(10), np.zeros((1, 3)), [0.5]))
     assert f.n_particles == 1 and f.radii[0] == 0.5

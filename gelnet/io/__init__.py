@@ -9,6 +9,7 @@ Note that :func:`open` shadows the builtin inside this package; the package code
 ``builtins.open`` for plain files.
 """
 
+from ._coerce import as_frame
 from ._registry import known_formats, register_reader
 from ._trajectory import Trajectory, open, read_frame
 from ._write import write_gsd
@@ -16,4 +17,4 @@ from ._write import write_gsd
 # built-in readers register themselves (cheap: no optional package is imported here)
 from . import _gsd, _mdanalysis, _mdtraj, _table  # noqa: E402,F401  isort: skip
 
-__all__ = ["open", "read_frame", "write_gsd", "register_reader", "known_formats", "Trajectory"]
+__all__ = ["open", "read_frame", "write_gsd", "register_reader", "known_formats", "Trajectory", "as_frame"]

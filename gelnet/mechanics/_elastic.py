@@ -29,7 +29,8 @@ import numpy as np
 
 from .._validation import check_float
 from ..errors import EmptyNetworkError, InvalidInputError
-from ..frame import as_frame, require_particles
+from ..frame import require_particles
+from ..io import as_frame
 from ._potentials import check_potential, finite_derivatives
 
 __all__ = ["BondTerms", "bond_terms", "hessian", "affine_force_field", "born_modulus", "resolve_network"]

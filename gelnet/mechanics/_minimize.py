@@ -9,7 +9,8 @@ import numpy as np
 
 from .._validation import check_choice, check_float, check_int
 from ..errors import InvalidInputError, NotConvergedError
-from ..frame import as_frame, require_particles
+from ..frame import require_particles
+from ..io import as_frame
 from ._newton import newton_polish
 from ._sparse import factorize
 from ._potentials import PairPotential, SumPotential, check_potential, finite_derivatives

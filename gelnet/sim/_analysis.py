@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..frame import as_frame
+from ..io import as_frame
 
 __all__ = ["GelSummary", "gel_summary"]
 

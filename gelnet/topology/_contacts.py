@@ -8,7 +8,8 @@ import numpy as np
 
 from .._validation import check_choice, check_float
 from ..errors import BoxTooSmallError, InvalidInputError, OverlapWarning
-from ..frame import as_frame, require_particles
+from ..frame import require_particles
+from ..io import as_frame
 from . import _contact_kernels as K
 from ._network import ContactNetwork, bond_kinds, particle_labels
 
@@ -48,7 +49,7 @@ def contact_network(frame, *, delta: float = 0.05, method: str = "auto", kinds: 
 
     Parameters
     ----------
-    frame : Frame or anything :func:`gelnet.frame.as_frame` accepts
+    frame : Frame or anything :func:`gelnet.io.as_frame` accepts
     delta : float, default 0.05
         Contact threshold Delta on the surface gap, in length units (the paper:
         3/kappa with kappa a_S = 60, i.e. 0.05 a_S).

@@ -9,7 +9,8 @@ import numpy as np
 from .._trajectory_analysis import FramePool, aligned, as_source, map_frames, match_ids, select_frames
 from .._validation import check_choice, check_float, check_int
 from ..errors import BoxTooSmallError, InvalidInputError
-from ..frame import Frame, as_frame, require_particles
+from ..frame import Frame, require_particles
+from ..io import as_frame
 from ._classes import particle_classes, resolve_classes
 from ._kinematics import affine_map, pair_separations, resolve_strain
 

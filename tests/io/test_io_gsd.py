@@ -192,13 +192,13 @@ def test_issue_box_lengths_angles():
 def test_as_frame_from_gsd_frame(rng):
     n = 5
     g = _gsd_frame(n, ["A"], np.zeros(n, int), rng.uniform(-4, 4, (n, 3)), [10, 10, 10, 0.1, 0, 0], diameter=np.full(n, 2.0))
-    f = gelnet.frame.as_frame(g)
+    f = gelnet.io.as_frame(g)
     np.testing.assert_array_equal(f.positions, g.particles.position)
     np.testing.assert_array_equal(f.radii, 1.0)
     g.particles.diameter = None
     with pytest.raises(InvalidInputError, match="radius="):
-        gelnet.frame.as_frame(g)
-    np.testing.assert_array_equal(gelnet.frame.as_frame(g, radius=0.3).radii, 0.3)
+        gelnet.io.as_frame(g)
+    np.testing.assert_array_equal(gelnet.io.as_frame(g, radius=0.3).radii, 0.3)
 
 
 def test_open_gsd_trajectory_object(rng, tmp_path, make_frame, same_frame):

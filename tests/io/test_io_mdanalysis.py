@@ -36,7 +36,7 @@ def test_tilted_box_matches_mdanalysis_vectors(dims, rng):
     """gelnet's box matrix columns equal MDAnalysis's triclinic_dimensions rows (its own conversion)."""
     n = 20
     u = _universe(n, rng.uniform(0, 8, (n, 3)), dims, radii=np.ones(n))
-    f = gelnet.frame.as_frame(u)
+    f = gelnet.io.as_frame(u)
     np.testing.assert_allclose(f.box.matrix, u.trajectory.ts.triclinic_dimensions.T.astype(np.float64), atol=2e-5)
     np.testing.assert_allclose(f.positions, u.atoms.positions.astype(np.float64))
     lengths, angles = f.box.to_lengths_angles()
@@ -47,7 +47,7 @@ def test_tilted_box_matches_mdanalysis_vectors(dims, rng):
 def test_issue_cell_is_xy_half():
     """Lengths 10, 11.18, 10 and angles 90, 90, 63.43 are HOOMD's [10, 10, 10, xy=0.5]."""
     u = _universe(1, np.zeros((1, 3)), [10, np.sqrt(125), 10, 90, 90, np.degrees(np.arctan(2.0))], radii=[1.0])
-    box = gelnet.frame.as_frame(u).box
+    box = gelnet.io.as_frame(u).box
     np.testing.assert_allclose([box.Lx, box.Ly, box.Lz, box.xy, box.xz, box.yz], [10, 10, 10, 0.5, 0, 0], atol=1e-5)
 
 
@@ -69,7 +69,7 @@ def test_no_box_needs_box_or_open(rng, tmp_path):
     pos = rng.uniform(-3, 3, (n, 3))
     u = _universe(n, pos, None, radii=np.ones(n))
     with pytest.raises(InvalidInputError, match="box=.*open=True"):
-        gelnet.frame.as_frame(u)
+        gelnet.io.as_frame(u)
     path = tmp_path / "a.xyz"
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

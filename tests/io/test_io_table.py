@@ -115,8 +115,8 @@ def test_empty_table_and_duplicate_ids():
 def test_as_frame_dataframe():
     df = pd.DataFrame({"x": [0.0, 1.0], "y": [0.0, 0.0], "z": [0.0, 0.0], "radius": [0.5, 0.5], "frame": [0, 1]})
     with pytest.raises(InvalidInputError, match="holds 2"):
-        gelnet.frame.as_frame(df)
-    f = gelnet.frame.as_frame(df[df.frame == 1])
+        gelnet.io.as_frame(df)
+    f = gelnet.io.as_frame(df[df.frame == 1])
     np.testing.assert_array_equal(f.positions, [[1.0, 0, 0]])
 
 

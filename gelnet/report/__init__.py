@@ -3,11 +3,13 @@
 Each ``plot_*`` function takes one or more loaded runs (:func:`load_run`, or directories)
 and returns a :class:`Figure`: the matplotlib figure and the tidy table drawn in it (with
 a ``system`` column), so that what a figure shows can be checked as data.
-:func:`render` draws every figure the data allows and writes PNGs and ``index.html``;
+:func:`render` draws every figure the data allows and writes PNGs and ``index.html``, with the
+findings table (:func:`findings`: each quantitative statement of the paper beside gelnet's value) on top;
 several runs give side-by-side comparisons. matplotlib is used through its object API
 (``matplotlib.figure.Figure``, Agg canvas): no pyplot state, no display needed.
 """
 
+from ._findings import FINDINGS, Finding, finding_values, findings
 from ._figures import (
     Figure,
     ReportResult,
@@ -24,6 +26,10 @@ from ._figures import (
 )
 
 __all__ = [
+    "FINDINGS",
+    "Finding",
+    "finding_values",
+    "findings",
     "Figure",
     "ReportResult",
     "Run",

@@ -522,7 +522,12 @@ def render(dirs, out, *, labels=None, dpi: int = 120) -> ReportResult:
             write_table(fig.data, tmp / f"{fig.name}.csv")
             data[fig.name] = fig.data
             titles[fig.name] = fig.title
-        write_text(tmp / "index.html", _html(runs, figures, titles, missing))
+        from ._findings import findings
+
+        table = findings({r.label: [r] for r in runs})
+        write_table(table, tmp / "findings.csv")
+        data["findings"] = table
+        write_text(tmp / "index.html", _html(runs, figures, titles, missing, table))
     return ReportResult(figures, data, out / "index.html", missing)
 
 
@@ -532,11 +537,36 @@ def _fmt(v):
     return html.escape(str(v))
 
 
-def _html(runs, figures, titles, missing) -> str:
+def _findings_html(table, runs) -> str:
+    """The findings table: one row per statement of the paper, the paper's value, then each system's value and verdict."""
+    if table is None or not len(table):
+        return ""
+    head = "".join(f"<th>{html.escape(r.label)}</th>" for r in runs)
+    rows = []
+    for key, g in table.groupby("key", sort=False):
+        first = g.iloc[0]
+        cells = []
+        for r in runs:
+            row = g[g["system"] == r.label]
+            if not len(row) or row.iloc[0]["verdict"] == "n/a":
+                cells.append("<td>n/a</td>")
+                continue
+            row = row.iloc[0]
+            spread = f" ± {row['std']:.2g}" if row["n"] > 1 else ""
+            cells.append(f"<td>{row['mean']:.3g}{spread} <b>{html.escape(row['verdict'])}</b></td>")
+        rows.append(f'<tr><td style="text-align:left">{html.escape(first["statement"])} '
+                    f'<small>({html.escape(first["where"])}; check {html.escape(first["rule"])})</small></td>'
+                    f'<td>{html.escape(first["paper"])}</td>{"".join(cells)}</tr>')
+    return (f'<h2>Findings: the paper beside gelnet</h2><p>docs/reproduction.md discusses each verdict '
+            f'(<a href="findings.csv">data</a>).</p><table><tr><th>statement</th><th>paper</th>{head}</tr>'
+            f'{"".join(rows)}</table>')
+
+
+def _html(runs, figures, titles, missing, findings_table=None) -> str:
     head = "".join(f"<th>{html.escape(r.label)}</th>" for r in runs)
     rows = []
     for key in _SUMMARY_KEYS + ("G_A", "G_NA", "G", "k", "cluster preset", "cluster method", "seeds",
-                                "seed agreement (ARI)"):
+                                "seed agreement (ARI)", "age / percolation time"):
         cells = []
         for r in runs:
             s = r.summary
@@ -547,6 +577,8 @@ def _html(runs, figures, titles, missing) -> str:
                     "seed agreement (ARI)": "seed_agreement"}.get(key)
             if ckey is not None:
                 v = (s.get("clusters") or {}).get(ckey)
+            if key == "age / percolation time":
+                v = (s.get("age") or {}).get("age_over_percolation")
             cells.append(f"<td>{'' if v is None else _fmt(v)}</td>")
         if any(c != "<td></td>" for c in cells):
             rows.append(f"<tr><th>{key}</th>{''.join(cells)}</tr>")
@@ -563,6 +595,7 @@ def _html(runs, figures, titles, missing) -> str:
 td,th{{border:1px solid #ccc;padding:2px 8px;text-align:right}} img{{max-width:100%}}</style></head>
 <body><h1>gelnet report</h1>
 <p>Systems: {', '.join(html.escape(r.label) for r in runs)}; gelnet {html.escape(str(runs[0].summary.get('gelnet', '')))}.</p>
+{_findings_html(findings_table, runs)}
 <h2>Summary</h2><table><tr><th></th>{head}</tr>{''.join(rows)}</table>
 <h2>Figures</h2>{figs}
 {'<h2>Not drawn</h2><ul>' + miss + '</ul>' if miss else ''}

@@ -140,3 +140,23 @@ def test_cli_report(dirs, tmp_path, capsys):
     assert (tmp_path / "r" / "index.html").is_file()
     assert len(list((tmp_path / "r").glob("*.png"))) == 6
     assert capsys.readouterr().err == ""
+
+
+def test_findings_table_on_the_analysed_demo_gel(report, dirs):
+    # the findings table (issue 14) is on the page and in findings.csv, computed from the analysis' own bond table
+    res, out = report
+    table = pd.read_csv(out / "findings.csv")
+    assert "Findings: the paper beside gelnet" in res.html.read_text()
+    bonds = pd.read_csv(dirs[0] / "bonds.csv")
+    bi = table[table["system"] == "bimodal"].set_index("key")
+    tet, hi = bonds["in_tetrahedron"].to_numpy(bool), bonds["high_ebc"].to_numpy(bool)
+    assert bi.loc["tetrahedra_fraction", "mean"] == pytest.approx(tet.mean())
+    assert bi.loc["high_ebc_in_tetrahedra", "mean"] == pytest.approx(tet[hi].mean())
+    large = bonds["kind"].isin(["SL", "LL"]).to_numpy()
+    assert bi.loc["large_share_all", "mean"] == pytest.approx(large.mean())
+    surv = pd.read_csv(dirs[0] / "survival.csv")
+    last = surv[surv["frame"] == surv["frame"].max()].set_index("class")
+    assert bi.loc["broken_other", "mean"] == pytest.approx(last.loc["other", "fraction_broken"])
+    mono = table[table["system"] == "monomodal"].set_index("key")
+    assert mono.loc["large_share_all", "verdict"] == "n/a"
+    assert set(table["verdict"]) <= {"agrees", "differs", "shown", "n/a"}

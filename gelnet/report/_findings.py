@@ -1,0 +1,289 @@
+r"""The paper's quantitative statements beside gelnet's numbers: the findings table.
+
+Each :class:`Finding` names one statement of the paper (Campbell et al., text and figure captions), the
+quantity gelnet measures for it from an analysis (bond table, modulus split, yielding tables), the
+paper's value and the rule that turns gelnet's mean over seeds into a verdict. :func:`findings`
+evaluates every finding on one or more analyses of each system (several simulation or clustering
+seeds) and returns a tidy table: mean, spread (standard deviation over the analyses), n and verdict
+("agrees", "differs", or "n/a" when the analysis lacks what the finding needs, with the reason).
+docs/reproduction.md discusses each verdict and its cause.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+__all__ = ["Finding", "FINDINGS", "findings", "finding_values"]
+
+
+@dataclass(frozen=True)
+class Finding:
+    """One quantitative statement of the paper and how gelnet checks it.
+
+    Attributes
+    ----------
+    key : str
+        Short identifier (a row of the table).
+    statement : str
+        The paper's statement, in its words (figure or paragraph in ``where``).
+    where : str
+        Where the paper says it.
+    paper : str
+        The paper's value as it states it.
+    measure : callable
+        ``measure(run) -> float`` (NaN when the run lacks the data).
+    check : callable or None
+        ``check(mean) -> bool``: whether gelnet's mean agrees with the statement; None for rows
+        shown for comparison without a verdict.
+    rule : str
+        The check in words (shown in the table).
+    """
+
+    key: str
+    statement: str
+    where: str
+    paper: str
+    measure: Callable
+    check: Callable | None
+    rule: str
+
+
+# ------------------------------------------------------------------------------ measures
+def _bonds(run):
+    return run.tables.get("bonds")
+
+
+def _mask(t, name):
+    from ..classes import table_masks
+
+    m = table_masks(t)
+    if name not in m:
+        raise KeyError(name)
+    return m[name]
+
+
+def _frac(cls, within):
+    """P(bond in ``cls`` | bond in ``within``) from the bond table."""
+
+    def f(run):
+        t = _bonds(run)
+        a, b = _mask(t, cls), _mask(t, within)
+        return float(a[b].mean()) if b.any() else np.nan
+
+    return f
+
+
+def _large_share(cls):
+    """Share of the class's bonds with a large particle at one end at least (SL or LL)."""
+
+    def f(run):
+        t = _bonds(run)
+        kinds = t["kind"].astype(str).to_numpy()
+        if not np.isin(kinds, ["SL", "LL"]).any():
+            return np.nan  # monomodal (or not named by size class): no large particles
+        m = _mask(t, cls)
+        return float(np.isin(kinds[m], ["SL", "LL"]).mean()) if m.any() else np.nan
+
+    return f
+
+
+def _ebc_auc(cls):
+    """P(EBC of a random ``cls`` bond > EBC of a random "other" bond) (ties count half): the CCDF ordering."""
+
+    def f(run):
+        from scipy.stats import mannwhitneyu
+
+        t = _bonds(run)
+        a, b = t["ebc"].to_numpy()[_mask(t, cls)], t["ebc"].to_numpy()[_mask(t, "other")]
+        if len(a) == 0 or len(b) == 0:
+            return np.nan
+        return float(mannwhitneyu(a, b).statistic / (len(a) * len(b)))
+
+    return f
+
+
+def _modulus_ratio(cls, column="G_A", kind=None):
+    """Per-bond mean of ``column`` over the class divided by that of the tetrahedra (optionally SS bonds only)."""
+
+    def f(run):
+        t = _bonds(run)
+        if column not in t:
+            return np.nan
+        v = t[column].to_numpy(float)
+        sel = np.ones(len(t), dtype=bool) if kind is None else t["kind"].astype(str).to_numpy() == kind
+        a, b = _mask(t, cls) & sel, _mask(t, "tetrahedra") & sel
+        if not a.any() or not b.any() or v[b].mean() == 0:
+            return np.nan
+        return float(v[a].mean() / v[b].mean())
+
+    return f
+
+
+def _final_broken(classes):
+    """Final cumulative fraction broken, pooled over ``classes`` (weighted by their bond counts)."""
+
+    def f(run):
+        s = run.tables.get("survival")
+        if s is None or not len(s):
+            return np.nan
+        last = s[s["frame"] == s["frame"].max()].set_index("class")
+        have = [c for c in classes if c in last.index]
+        if not have:
+            return np.nan
+        n = last.loc[have, "n_bonds"].to_numpy(float)
+        k = last.loc[have, "n_broken"].to_numpy(float)
+        return float(k.sum() / n.sum()) if n.sum() else np.nan
+
+    return f
+
+
+def _broken_at_overshoot(run):
+    """Fraction of all quiescent bonds already broken at the stress overshoot (NaN without an overshoot)."""
+    s = run.tables.get("survival")
+    o = (run.summary.get("yielding") or {}).get("overshoot") or {}
+    if s is None or not o.get("found"):
+        return np.nan
+    a = s[s["class"] == "all"].sort_values("strain")
+    before = a[a["strain"] <= float(o["strain"]) + 1e-12]
+    return float(before["fraction_broken"].iloc[-1]) if len(before) else np.nan
+
+
+def _d2min_ratio(cls):
+    """Mean D²min of the particles of ``cls`` bonds over that of "other" particles, at the last frame."""
+
+    def f(run):
+        d = run.tables.get("d2min")
+        if d is None or not len(d):
+            return np.nan
+        last = d[d["frame"] == d["frame"].max()].set_index("class")
+        if cls not in last.index or "other" not in last.index or last.loc["other", "mean"] == 0:
+            return np.nan
+        return float(last.loc[cls, "mean"] / last.loc["other", "mean"])
+
+    return f
+
+
+def _between(lo, hi):
+    return lambda x: lo <= x <= hi
+
+
+#: The paper's statements, in the order of the paper.
+FINDINGS: tuple[Finding, ...] = (
+    Finding("tetrahedra_fraction", "bonds in rigid tetrahedra make up roughly 60 % of all bonds", "Fig. 1b caption",
+            "≈ 0.60", _frac("tetrahedra", "all"), _between(0.5, 0.7), "0.5–0.7"),
+    Finding("bridge_fraction", "inter-cluster bridges make up roughly 10 % of all bonds", "Fig. 1c caption",
+            "≈ 0.10", _frac("bridges", "all"), _between(0.05, 0.15), "0.05–0.15"),
+    Finding("tetrahedra_in_high_ebc", "roughly 40 % of tetrahedra participate in high EBC bonds", "Fig. 1e, text",
+            "≈ 0.40", _frac("high_ebc", "tetrahedra"), _between(0.3, 0.5), "0.3–0.5"),
+    Finding("high_ebc_in_tetrahedra", "tetrahedral bonds make up less than 10 % of the highest EBC bonds",
+            "Fig. 1e, text", "< 0.10", _frac("tetrahedra", "high_ebc"), lambda x: x < 0.10, "< 0.10"),
+    Finding("sb_in_tetrahedra", "very few tetrahedra serve as SB contacts (fraction of SB bonds in tetrahedra)",
+            "Fig. 1e, text", "few", _frac("tetrahedra", "SB"), lambda x: x < 0.2, "< 0.2"),
+    Finding("sb_in_high_ebc", "very high overlap between SB and high EBC bonds (fraction of SB that are high EBC)",
+            "Fig. 1e, text", "very high", _frac("high_ebc", "SB"), lambda x: x > 0.6, "> 0.6"),
+    Finding("ebc_sb_over_other", "SB contacts have the highest EBC values: P(EBC_SB > EBC_other)", "Fig. 1f",
+            "> 0.5", _ebc_auc("SB"), lambda x: x > 0.5, "> 0.5"),
+    Finding("ebc_mb_over_other", "MB contacts have the highest EBC values: P(EBC_MB > EBC_other)", "Fig. 1f",
+            "> 0.5", _ebc_auc("MB"), lambda x: x > 0.5, "> 0.5"),
+    Finding("bridges_in_high_ebc", "bridges and high EBC bonds: each class includes roughly 35 % of the other "
+            "(bridges that are high EBC)", "Fig. 2, text", "≈ 0.35", _frac("high_ebc", "bridges"),
+            _between(0.25, 0.45), "0.25–0.45"),
+    Finding("high_ebc_in_bridges", "… (high EBC bonds that are bridges)", "Fig. 2, text", "≈ 0.35",
+            _frac("bridges", "high_ebc"), _between(0.25, 0.45), "0.25–0.45"),
+    Finding("large_share_all", "bonds that include large particles make up less than 20 % of the network", "Fig. 2a",
+            "< 0.20", _large_share("all"), lambda x: x < 0.2, "< 0.20"),
+    Finding("large_share_high_ebc", "… but roughly 80 % of the high EBC contacts", "Fig. 2d", "≈ 0.80",
+            _large_share("high_ebc"), _between(0.7, 0.9), "0.7–0.9"),
+    Finding("large_share_bridges", "… and roughly 80 % of the bridge contacts", "Fig. 2b", "≈ 0.80",
+            _large_share("bridges"), _between(0.7, 0.9), "0.7–0.9"),
+    Finding("large_share_tetrahedra", "tetrahedral structures follow the bulk composition (large-particle share)",
+            "Fig. 2c", "≈ bulk", _large_share("tetrahedra"), None, "compare with large_share_all"),
+    Finding("GA_sb_over_tet", "SB contacts contribute roughly twice as much to G_A per bond as tetrahedra", "Fig. 3",
+            "≈ 2", _modulus_ratio("SB", "G_A"), _between(1.5, 3.0), "1.5–3"),
+    Finding("GNA_sb_over_tet", "… and to G_NA", "Fig. 3", "≈ 2", _modulus_ratio("SB", "G_NA"), _between(1.5, 3.0),
+            "1.5–3"),
+    Finding("GA_mb_over_tet", "bridges (MB) contribute more per bond than tetrahedra (G_A)", "Fig. 3", "> 1",
+            _modulus_ratio("MB", "G_A"), lambda x: x > 1.0, "> 1"),
+    Finding("GA_high_ebc_over_tet", "high EBC bonds contribute at similar rates to bridges (G_A per bond / tetrahedra)",
+            "Fig. 3", "≈ 2", _modulus_ratio("high_ebc", "G_A"), _between(1.5, 3.0), "1.5–3"),
+    Finding("GA_sb_over_tet_SS", "control (not in the paper): the SB / tetrahedra G_A ratio among SS bonds only "
+            "(the stiffness hierarchy removed)", "—", "—", _modulus_ratio("SB", "G_A", kind="SS"), None,
+            "≈ 1 if the class ratio comes from the SS/SL/LL mix"),
+    Finding("broken_bridges", "roughly 60–70 % of bridges break over the simulation", "Fig. 4a", "0.60–0.70",
+            _final_broken(("SB", "MB")), _between(0.5, 0.8), "0.5–0.8"),
+    Finding("broken_high_ebc", "roughly 60–70 % of high EBC bonds break", "Fig. 4a", "0.60–0.70",
+            _final_broken(("high_ebc",)), _between(0.5, 0.8), "0.5–0.8"),
+    Finding("broken_other", "compared with roughly 40 % of other bonds", "Fig. 4a", "≈ 0.40",
+            _final_broken(("other",)), _between(0.3, 0.5), "0.3–0.5"),
+    Finding("broken_before_overshoot", "bonds begin breaking slightly before the stress overshoot (fraction of all "
+            "bonds broken at the overshoot)", "Fig. 4a", "> 0, small", _broken_at_overshoot,
+            _between(0.005, 0.5), "0.005–0.5"),
+    Finding("d2min_sb_over_other", "bridges see roughly 2–3× larger non-affine deformation (D²min, SB particles / "
+            "other)", "Fig. 4b", "2–3", _d2min_ratio("SB"), _between(1.5, 4.0), "1.5–4"),
+    Finding("d2min_high_ebc_over_other", "high EBC bonds see roughly 2–3× larger D²min than other particles",
+            "Fig. 4b", "2–3", _d2min_ratio("high_ebc"), _between(1.5, 4.0), "1.5–4"),
+)
+
+
+def finding_values(run) -> dict:
+    """Every finding's measured value on one analysis (NaN where it lacks the data)."""
+    from ._figures import load_run
+
+    run = load_run(run)
+    out = {}
+    for f in FINDINGS:
+        try:
+            out[f.key] = float(f.measure(run)) if _bonds(run) is not None else np.nan
+        except KeyError:  # a class the analysis did not compute
+            out[f.key] = np.nan
+    return out
+
+
+def findings(systems) -> "pandas.DataFrame":
+    """The findings table: each of the paper's statements beside gelnet's value, per system.
+
+    Parameters
+    ----------
+    systems : mapping of str -> sequence, or sequence
+        System label -> its analyses (``gelnet analyze`` output directories, :class:`gelnet.Analysis`
+        objects or loaded runs; several seeds give the mean and spread). A plain sequence treats each
+        analysis as its own system (labelled by its directory name).
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per (system, finding): ``system``, ``key``, ``statement``, ``where``, ``paper``,
+        ``mean``, ``std`` (over the analyses; 0 for one), ``min``, ``max``, ``n`` (analyses with a
+        value), ``rule`` and ``verdict`` ("agrees", "differs", "shown" for comparison rows, or "n/a" when no
+        analysis has the data).
+    """
+    import pandas as pd
+
+    from ._figures import load_run
+
+    if not hasattr(systems, "items"):
+        runs = [load_run(s) for s in systems]
+        systems = {r.label: [r] for r in runs}
+    rows = []
+    for label, analyses in systems.items():
+        analyses = list(analyses) if isinstance(analyses, (list, tuple)) else [analyses]
+        values = [finding_values(a) for a in analyses]
+        for f in FINDINGS:
+            v = np.array([d[f.key] for d in values], dtype=float)
+            v = v[np.isfinite(v)]
+            mean = float(v.mean()) if len(v) else float("nan")
+            if not len(v):
+                verdict = "n/a"
+            elif f.check is None:
+                verdict = "shown"
+            else:
+                verdict = "agrees" if f.check(mean) else "differs"
+            rows.append({"system": str(label), "key": f.key, "statement": f.statement, "where": f.where,
+                         "paper": f.paper, "mean": mean, "std": float(v.std()) if len(v) else float("nan"),
+                         "min": float(v.min()) if len(v) else float("nan"),
+                         "max": float(v.max()) if len(v) else float("nan"), "n": int(len(v)), "rule": f.rule,
+                         "verdict": verdict})
+    return pd.DataFrame(rows)

@@ -1,0 +1,86 @@
+"""The findings table: each finding against a direct computation on hand-made and analysed bond tables."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from gelnet.report import FINDINGS, Run, finding_values, findings
+
+
+def _run(rng, n=400, label="sys", sheared=True):
+    kinds = rng.choice(["SS", "SL", "LL"], size=n, p=[0.7, 0.2, 0.1])
+    bonds = pd.DataFrame({
+        "i": np.arange(n), "j": np.arange(n) + 1, "kind": kinds,
+        "in_tetrahedron": rng.random(n) < 0.6, "in_bipyramid": np.zeros(n, bool),
+        "ebc": rng.random(n), "bridge": pd.Categorical(rng.choice(["none", "SB", "MB"], n, p=[0.85, 0.05, 0.1]),
+                                                      categories=["none", "SB", "MB"]),
+        "G_A": rng.random(n), "G_NA": rng.random(n),
+    })
+    bonds["high_ebc"] = bonds["ebc"] >= np.quantile(bonds["ebc"], 0.9)
+    tables = {"bonds": bonds}
+    summary = {"yielding": {"overshoot": {"found": True, "strain": 0.25}}}
+    if sheared:
+        strain = np.linspace(0, 1, 5)
+        rows = []
+        for k, g in enumerate(strain):
+            for c, nb in (("all", n), ("SB", 20), ("MB", 40), ("high_ebc", 40), ("other", 200)):
+                rows.append({"frame": k, "strain": g, "class": c, "n_bonds": nb, "n_broken": int(nb * g * 0.5),
+                             "fraction_broken": int(nb * g * 0.5) / nb})
+        tables["survival"] = pd.DataFrame(rows)
+        tables["d2min"] = pd.DataFrame({"frame": [4] * 4, "strain": [1.0] * 4, "class": ["all", "SB", "high_ebc", "other"],
+                                        "mean": [1.0, 3.0, 2.0, 1.5]})
+    return Run(label, summary, tables)
+
+
+def test_values_against_direct_computation(rng):
+    r = _run(rng)
+    t = r.tables["bonds"]
+    v = finding_values(r)
+    tet, hi = t["in_tetrahedron"].to_numpy(), t["high_ebc"].to_numpy()
+    br = t["bridge"].astype(str).to_numpy()
+    sb, bridges = br == "SB", br != "none"
+    other = ~(tet | hi | bridges)
+    large = t["kind"].isin(["SL", "LL"]).to_numpy()
+    assert v["tetrahedra_fraction"] == pytest.approx(tet.mean())
+    assert v["bridge_fraction"] == pytest.approx(bridges.mean())
+    assert v["tetrahedra_in_high_ebc"] == pytest.approx(hi[tet].mean())
+    assert v["high_ebc_in_tetrahedra"] == pytest.approx(tet[hi].mean())
+    assert v["sb_in_high_ebc"] == pytest.approx(hi[sb].mean())
+    assert v["high_ebc_in_bridges"] == pytest.approx(bridges[hi].mean())
+    assert v["large_share_high_ebc"] == pytest.approx(large[hi].mean())
+    ga = t["G_A"].to_numpy()
+    assert v["GA_sb_over_tet"] == pytest.approx(ga[sb].mean() / ga[tet].mean())
+    ss = t["kind"].to_numpy() == "SS"
+    assert v["GA_sb_over_tet_SS"] == pytest.approx(ga[sb & ss].mean() / ga[tet & ss].mean())
+    # AUC by brute force over all pairs (ties half)
+    e = t["ebc"].to_numpy()
+    a, b = e[sb][:, None], e[other][None, :]
+    assert v["ebc_sb_over_other"] == pytest.approx(((a > b) + 0.5 * (a == b)).mean())
+    # yielding: pooled final fractions, broken at the overshoot (strain 0.25 -> the frame at 0.25), D2min ratios
+    assert v["broken_bridges"] == pytest.approx((int(20 * 0.5) + int(40 * 0.5)) / 60)
+    assert v["broken_before_overshoot"] == pytest.approx(int(400 * 0.25 * 0.5) / 400)
+    assert v["d2min_sb_over_other"] == pytest.approx(2.0) and v["d2min_high_ebc_over_other"] == pytest.approx(4 / 3)
+
+
+def test_table_mean_spread_and_verdicts(rng):
+    seeds = [_run(rng, label="a"), _run(rng, label="a")]
+    mono = _run(rng, label="mono", sheared=False)
+    mono.tables["bonds"]["kind"] = "SS"
+    df = findings({"bimodal": seeds, "mono": [mono]})
+    assert set(df["system"]) == {"bimodal", "mono"} and len(df) == 2 * len(FINDINGS)
+    both = [finding_values(s)["tetrahedra_fraction"] for s in seeds]
+    row = df[(df["system"] == "bimodal") & (df["key"] == "tetrahedra_fraction")].iloc[0]
+    assert row["mean"] == pytest.approx(np.mean(both)) and row["std"] == pytest.approx(np.std(both)) and row["n"] == 2
+    assert row["verdict"] == ("agrees" if 0.5 <= row["mean"] <= 0.7 else "differs")
+    m = df[df["system"] == "mono"].set_index("key")
+    # no large particles and no yielding tables: those rows are n/a, not zero
+    assert m.loc["large_share_all", "verdict"] == "n/a" and m.loc["broken_other", "verdict"] == "n/a"
+    assert m.loc["large_share_tetrahedra", "verdict"] == "n/a"
+    assert df[(df["system"] == "bimodal") & (df["key"] == "GA_sb_over_tet_SS")]["verdict"].item() == "shown"
+
+
+def test_missing_classes_are_na(rng):
+    r = _run(rng, sheared=False)
+    r.tables["bonds"] = r.tables["bonds"].drop(columns=["bridge"])
+    v = finding_values(r)
+    assert np.isnan(v["bridge_fraction"]) and np.isfinite(v["tetrahedra_fraction"])

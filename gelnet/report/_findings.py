@@ -52,6 +52,14 @@ class Finding:
 
 
 # ------------------------------------------------------------------------------ measures
+@dataclass(frozen=True)
+class _View:
+    """What a measure sees of one analysis: its tables, its summary, and a scratch dict for shared work."""
+
+    tables: dict
+    summary: dict
+    cache: dict
+
 def _bonds(run):
     return run.tables.get("bonds")
 
@@ -166,6 +174,58 @@ def _d2min_ratio(cls):
     return f
 
 
+def _louvain_at_k(t, k, seed=0):
+    """Labels of a networkx Louvain partition of the bond graph with about ``k`` communities (resolution bisected)."""
+    import networkx as nx
+
+    g = nx.Graph()
+    g.add_edges_from(zip(t["i"].to_numpy().tolist(), t["j"].to_numpy().tolist()))
+    lo, hi, best = 0.05, 50.0, None
+    for _ in range(14):
+        r = float(np.sqrt(lo * hi))
+        comms = nx.community.louvain_communities(g, resolution=r, seed=seed)
+        if best is None or abs(len(comms) - k) < abs(len(best) - k):
+            best = comms
+        if len(comms) == k:
+            break
+        lo, hi = (r, hi) if len(comms) < k else (lo, r)
+    n = int(max(t["i"].max(), t["j"].max())) + 1
+    labels = np.full(n, -1, dtype=np.int64)
+    for c, members in enumerate(best):
+        labels[list(members)] = c
+    return labels
+
+
+def _louvain_control(which):
+    """Control (issue 14): bridges of a Louvain partition with the GMM partition's k, and their overlap with high EBC."""
+
+    def f(run):
+        from ..topology import ContactNetwork, bridges
+
+        t = _bonds(run)
+        k = (run.summary.get("clusters") or {}).get("k")
+        if k is None or "high_ebc" not in t or "bridge" not in t:
+            return np.nan
+        cache = run.cache
+        if "mask" not in cache:
+            labels = _louvain_at_k(t, int(k))
+            i, j = t["i"].to_numpy(), t["j"].to_numpy()
+            net = ContactNetwork.from_edges(np.minimum(i, j), np.maximum(i, j), n_particles=len(labels))
+            # from_edges sorts the bonds: map its order back onto the table's rows
+            key = net.i.astype(np.int64) * len(labels) + net.j
+            order = np.argsort(key)
+            rows = order[np.searchsorted(key[order], np.minimum(i, j).astype(np.int64) * len(labels) + np.maximum(i, j))]
+            cache["mask"] = np.asarray(bridges(net, labels)).astype(str)[rows] != "none"
+        lb, hi = cache["mask"], t["high_ebc"].to_numpy(bool)
+        if which == "bridges_in_high_ebc":
+            return float(hi[lb].mean()) if lb.any() else np.nan
+        if which == "high_ebc_in_bridges":
+            return float(lb[hi].mean()) if hi.any() else np.nan
+        return float(lb.mean())
+
+    return f
+
+
 def _between(lo, hi):
     return lambda x: lo <= x <= hi
 
@@ -193,6 +253,12 @@ FINDINGS: tuple[Finding, ...] = (
             _between(0.25, 0.45), "0.25–0.45"),
     Finding("high_ebc_in_bridges", "… (high EBC bonds that are bridges)", "Fig. 2, text", "≈ 0.35",
             _frac("bridges", "high_ebc"), _between(0.25, 0.45), "0.25–0.45"),
+    Finding("louvain_bridge_fraction", "control (not in the paper): bridge fraction of a Louvain partition with the "
+            "GMM partition's k", "—", "—", _louvain_control("fraction"), None, "compare with bridge_fraction"),
+    Finding("louvain_bridges_in_high_ebc", "control: Louvain bridges (same k) that are high EBC", "—", "—",
+            _louvain_control("bridges_in_high_ebc"), None, "compare with bridges_in_high_ebc"),
+    Finding("louvain_high_ebc_in_bridges", "control: high EBC bonds that are Louvain bridges (same k)", "—", "—",
+            _louvain_control("high_ebc_in_bridges"), None, "compare with high_ebc_in_bridges"),
     Finding("large_share_all", "bonds that include large particles make up less than 20 % of the network", "Fig. 2a",
             "< 0.20", _large_share("all"), lambda x: x < 0.2, "< 0.20"),
     Finding("large_share_high_ebc", "… but roughly 80 % of the high EBC contacts", "Fig. 2d", "≈ 0.80",
@@ -232,7 +298,8 @@ def finding_values(run) -> dict:
     """Every finding's measured value on one analysis (NaN where it lacks the data)."""
     from ._figures import load_run
 
-    run = load_run(run)
+    loaded = load_run(run)
+    run = _View(loaded.tables, loaded.summary, {})  # per-call scratch space shared by the measures (Louvain control)
     out = {}
     for f in FINDINGS:
         try:

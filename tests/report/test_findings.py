@@ -84,3 +84,18 @@ def test_missing_classes_are_na(rng):
     r.tables["bonds"] = r.tables["bonds"].drop(columns=["bridge"])
     v = finding_values(r)
     assert np.isnan(v["bridge_fraction"]) and np.isfinite(v["tetrahedra_fraction"])
+
+
+def test_louvain_control_has_the_gmm_k_and_the_same_bridge_rule():
+    # two 4-cliques joined by one bond: Louvain at k = 2 cuts exactly that bond, an SB bridge
+    import networkx as nx
+
+    g = nx.barbell_graph(4, 0)
+    i, j = zip(*sorted(tuple(sorted(e)) for e in g.edges()))
+    bonds = pd.DataFrame({"i": i, "j": j, "kind": "SS", "in_tetrahedron": False,
+                          "bridge": pd.Categorical(["none"] * len(i), categories=["none", "SB", "MB"])})
+    bonds["high_ebc"] = (bonds["i"] == 3) & (bonds["j"] == 4)
+    r = Run("barbell", {"clusters": {"k": 2}}, {"bonds": bonds})
+    v = finding_values(r)
+    assert v["louvain_bridge_fraction"] == pytest.approx(1 / len(bonds))
+    assert v["louvain_bridges_in_high_ebc"] == 1.0 and v["louvain_high_ebc_in_bridges"] == 1.0

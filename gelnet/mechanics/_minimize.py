@@ -10,6 +10,7 @@ import numpy as np
 from .._validation import check_choice, check_float, check_int
 from ..errors import InvalidInputError, NotConvergedError
 from ..frame import require_particles
+from ..lib import numba_threads
 from ..io import as_frame
 from ._newton import newton_polish
 from ._sparse import factorize
@@ -454,17 +455,10 @@ def minimize(
                 coarse = max(fmax, 0.1 * min(coarse, fnow))
         return status, energy, fnow, n_newton, converged
 
-    threads_before = None
-    if method == "numba" and threads > 1:
-        import numba
-
-        threads_before = numba.get_num_threads()
-        numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
     try:
-        status, energy, fnow, n_newton, converged = stages()
+        with numba_threads(threads if method == "numba" and threads > 1 else None):
+            status, energy, fnow, n_newton, converged = stages()
     finally:
-        if threads_before is not None:
-            numba.set_num_threads(threads_before)
         if bar is not None:
             bar.close()
     n_steps = int(state[3])

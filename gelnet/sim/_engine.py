@@ -16,6 +16,7 @@ import numpy as np
 
 from .._validation import check_choice
 from ..errors import GelnetError, GelnetWarning, InvalidInputError, MissingDependencyError
+from ..lib import numba_threads
 from ._kernels_meta import (
     NPRM, NTAB, P_CRANGE, P_DT, P_HMIN, P_KAPPA, P_KT, T_A, T_FC, T_GAMMA, T_LUB, T_LUBCUT, T_MCUT, T_MORSE, T_RCC,
     T_RCD, T_RCUT,
@@ -634,16 +635,7 @@ class _ThreadTuner:
 @contextmanager
 def _engine_threads(n: int):
     """numba's thread count for a system of ``n`` particles (see :data:`PARALLEL_MIN_PARTICLES`)."""
-    import numba
-
-    k = numba.get_num_threads()
-    if k > 1 and n < PARALLEL_MIN_PARTICLES:
-        numba.set_num_threads(1)
-        try:
-            yield
-        finally:
-            numba.set_num_threads(k)
-    else:
+    with numba_threads(1 if n < PARALLEL_MIN_PARTICLES else None):
         yield
 
 

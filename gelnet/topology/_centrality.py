@@ -9,6 +9,7 @@ import numpy as np
 
 from .._validation import check_array, check_choice, check_float, check_int, check_rng
 from ..errors import InvalidInputError
+from ..lib import numba_threads
 from . import _centrality_kernels as K
 from ._network import ContactNetwork
 
@@ -213,17 +214,11 @@ def edge_betweenness(
     if method == "python":
         raw = K.brandes_python(network.indptr, network.indices, network.bond_index, src, network.n_bonds)
     else:
-        import numba
-
         threads = _n_threads(n_jobs, func)
-        old = numba.get_num_threads()
-        numba.set_num_threads(threads)
-        try:
+        with numba_threads(threads):
             indptr, indices, bond_index, inv = _relabelled_csr(network)
             # sorted new labels: consecutive sources of a batch are close in the graph
             raw = K.brandes_numba(indptr, indices, bond_index, np.sort(inv[src]), network.n_bonds, threads)
-        finally:
-            numba.set_num_threads(old)
     out = raw * (0.5 * scale)
     if normalized == "bonds" and network.n_bonds:
         out /= network.n_bonds

@@ -2,34 +2,18 @@
 
 from __future__ import annotations
 
-from contextlib import contextmanager
 
 import numpy as np
 
 from .._validation import check_array, check_choice, check_float, check_int, check_rng
 from ..errors import InvalidInputError
+from ..lib import numba_threads
 from . import _walk_kernels as K
 from ._network import ContactNetwork
 
 __all__ = ["random_walks"]
 
 _METHODS = ("numba", "python")
-
-
-@contextmanager
-def _numba_threads(workers):
-    """Temporarily set numba's thread count (None leaves it alone)."""
-    if workers is None:
-        yield
-        return
-    import numba
-
-    old = numba.get_num_threads()
-    numba.set_num_threads(max(1, min(int(workers), numba.config.NUMBA_NUM_THREADS)))
-    try:
-        yield
-    finally:
-        numba.set_num_threads(old)
 
 
 def random_walks(
@@ -127,5 +111,5 @@ def random_walks(
     args = (network.indptr, network.indices, starts.astype(np.int64), walk_length, key, 1.0 / p, 1.0 / q, second)
     if method == "python":
         return K.walks_python(*args)
-    with _numba_threads(workers):
+    with numba_threads(workers):
         return K.walks_numba(*args)

@@ -1,0 +1,153 @@
+"""The paper's three systems, end to end: simulate, analyse (quiescent + yielding), and the findings table.
+
+``gelnet.reproduce(out)`` (and ``gelnet reproduce --out DIR``) runs, for each system (small monomodal, bimodal, large
+monomodal) and each simulation seed, the shipped scene ``paper-<system>-<scale>`` (gelation, then shear) with
+:func:`gelnet.sim.run` (resumable: a rerun continues or reuses the finished run), then for each clustering seed
+:func:`gelnet.analyze` with the last frame before the shear as the quiescent reference and the shear frames for
+yielding (cached, so a rerun of the table takes seconds). It writes one analysis directory per (system, simulation
+seed, clustering seed), ``findings.csv`` (:func:`gelnet.report.findings`, mean and spread over all seeds of a system)
+and ``reproduction.json`` (what ran where); ``gelnet report DIR`` then shows the findings table and the figures of
+the three systems side by side. docs/reproduction.md discusses the verdicts.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+from ._validation import check_choice
+from .errors import InvalidInputError
+
+__all__ = ["SYSTEMS", "Reproduction", "reproduce", "estimate_cost"]
+
+#: System label -> scene name pattern (``scale`` is "reduced" or "full").
+SYSTEMS = {"small": "paper-small-{scale}", "bimodal": "paper-bimodal-{scale}", "large": "paper-large-{scale}"}
+
+#: Measured embedded-engine throughput on this project's 2-core machines (particle-steps/s, implicit solvent;
+#: docs/performance.md), used only for the cost estimate printed before a run starts.
+EMBEDDED_RATE = 4.0e6
+
+
+@dataclass(frozen=True)
+class Reproduction:
+    """What :func:`reproduce` wrote.
+
+    Attributes
+    ----------
+    out : pathlib.Path
+    analyses : dict
+        System -> list of analysis directories (every simulation x clustering seed).
+    findings : pandas.DataFrame
+        :func:`gelnet.report.findings` over those analyses.
+    """
+
+    out: Path
+    analyses: dict
+    findings: object
+
+
+def _scene(system, scale, seed, overrides):
+    from .sim import load_scene
+
+    scene = load_scene(SYSTEMS[system].format(scale=scale)).replace(**{"protocol.seed": int(seed)})
+    if overrides:
+        scene = scene.replace(**overrides)
+    return scene
+
+
+def estimate_cost(scenes) -> dict:
+    """Particles x steps of each scene and the wall time at :data:`EMBEDDED_RATE` (seconds, embedded engine, 2 cores)."""
+    from .sim import stages
+
+    out = {}
+    for label, scene in scenes.items():
+        sy = scene.system
+        n = sy.n_colloids + (int(round(sy.rho * sy.volume * (1 - sy.phi))) if sy.solvent else 0)
+        steps = sum(s.n_steps for s in stages(scene))
+        out[label] = {"particles": n, "steps": steps, "seconds": n * steps / EMBEDDED_RATE}
+    return out
+
+
+def _quiescent_frame(traj, scene) -> int:
+    """Index of the last frame written before the shear stage starts."""
+    from . import io
+    from .sim import stages
+
+    shear_start = sum(s.n_steps for s in stages(scene) if s.name != "shear")
+    with io.open(traj) as t:
+        steps = [t[k].step for k in range(len(t))]
+    before = [k for k, s in enumerate(steps) if s <= shear_start]
+    if not before or before[-1] == len(steps) - 1:
+        raise InvalidInputError(f"The trajectory {traj} has no frames after the quiescent one: it was not sheared.")
+    return before[-1]
+
+
+def reproduce(out, *, scale: str = "reduced", systems=("small", "bimodal", "large"), sim_seeds=(1, 2),
+              cluster_seeds=(0, 1, 2), engine: str = "embedded", cluster_options: dict | None = None,
+              scene_overrides: dict | None = None, progress: bool = False, say=print) -> Reproduction:
+    """Run the paper's systems through gelation, shear, quiescent and yielding analysis; write the findings table.
+
+    Parameters
+    ----------
+    out : path
+        Output directory: ``<system>/sim-<seed>/`` (the run), ``<system>/sim-<seed>/analysis-<c>/`` (one per
+        clustering seed), ``findings.csv``, ``reproduction.json``.
+    scale : {"reduced", "full"}
+        The shipped scenes: "reduced" (L = 35, implicit solvent: minutes to tens of minutes each on 2 cores) or "full"
+        (L = 70, the paper's size, for HOOMD/LAMMPS/MPI users). The cost is printed before anything runs.
+    systems : sequence of {"small", "bimodal", "large"}
+    sim_seeds, cluster_seeds : sequences of int
+    engine : str
+        Simulation engine (:func:`gelnet.sim.run`).
+    cluster_options : dict, optional
+        Options of :func:`gelnet.topology.clusters` for the analyses.
+    scene_overrides : dict, optional
+        ``Scene.replace`` changes applied to every scene (e.g. ``{"system.L": 14.0}`` for a tiny test run).
+    progress : bool
+        Progress bars of the simulations and analyses.
+    say : callable
+        Where the stage messages go (``print`` by default).
+
+    Returns
+    -------
+    Reproduction
+    """
+    from . import sim
+    from ._analyze import analyze
+    from .report import findings
+
+    check_choice(scale, "scale", "reproduce", ("reduced", "full"))
+    bad = [s for s in systems if s not in SYSTEMS]
+    if bad:
+        raise InvalidInputError(f"Unknown system {bad[0]!r} for reproduce; known: {', '.join(SYSTEMS)}.")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    scenes = {(s, seed): _scene(s, scale, seed, scene_overrides) for s in systems for seed in sim_seeds}
+    cost = estimate_cost({f"{s} seed {seed}": sc for (s, seed), sc in scenes.items()})
+    total = sum(c["seconds"] for c in cost.values())
+    parts = ", ".join(f"{k}: {v['particles']} particles x {v['steps']} steps" for k, v in cost.items())
+    say(f"reproduce: {len(scenes)} simulations, about {total / 60:.0f} min of embedded-engine time on 2 cores "
+        f"({parts})")
+    analyses: dict[str, list[Path]] = {s: [] for s in systems}
+    record = {"scale": scale, "engine": engine, "systems": {}}
+    for (system, seed), scene in scenes.items():
+        run_dir = out / system / f"sim-{seed}"
+        say(f"reproduce: {system}, simulation seed {seed} -> {run_dir}")
+        res = sim.run(scene, engine=engine, out=run_dir, resume=(run_dir / "scene.toml").exists(), progress=progress)
+        q = _quiescent_frame(res.trajectory, scene)
+        for c in cluster_seeds:
+            adir = run_dir / f"analysis-{c}"
+            a = analyze(res.trajectory, reference=q, seed=int(c), cluster_options=cluster_options,
+                        cache=out / "cache", progress=progress)
+            a.write(adir)
+            analyses[system].append(adir)
+        record["systems"].setdefault(system, []).append(
+            {"seed": int(seed), "run": str(run_dir), "quiescent_frame": q,
+             "analyses": [str(p) for p in analyses[system][-len(cluster_seeds):]]})
+    table = findings({s: [str(p) for p in ps] for s, ps in analyses.items()})
+    from ._atomic import write_table, write_text
+
+    write_table(table, out / "findings.csv")
+    write_text(out / "reproduction.json", json.dumps(record, indent=2))
+    return Reproduction(out, analyses, table)

@@ -381,6 +381,8 @@ def hoomd_plan(scene, *, features: HoomdFeatures | None = None, backend: str = "
     sy, ia = scene.system, scene.interactions
     explicit = scene.fidelity == "explicit"
     sysd = build_system(scene)
+    counts = np.bincount(sysd["typ"], minlength=len(sysd["types"]))
+    present = {t for t, c in zip(sysd["types"], counts) if c > 0}
     names = ["S", "L", "W"] if explicit else ["S", "L"]
     a = {"S": sy.a_small, "L": sy.a_large, "W": 0.0}
     m = {"S": sy.colloid_mass(sy.a_small), "L": sy.colloid_mass(sy.a_large), "W": sy.solvent_mass}
@@ -416,6 +418,8 @@ def hoomd_plan(scene, *, features: HoomdFeatures | None = None, backend: str = "
     for st in stages(scene):
         dpd, morse, table, dpdm = {}, {}, {}, {}
         for ti, tj in _pairs(types):
+            if ti not in present or tj not in present:
+                continue  # no such particles: r_cut 0 (HOOMD's neighbour list would size itself by the pair)
             ai, aj = a[ti], a[tj]
             colloid = ai > 0 and aj > 0
             D = ai + aj

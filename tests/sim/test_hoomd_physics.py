@@ -1,0 +1,144 @@
+"""Same physics, both engines: small scenes run on the embedded engine and on the authors' HOOMD-blue build.
+
+Statistical comparisons, within the seed-to-seed spread: DPD temperature of the explicit solvent, colloid
+diffusion in it, gelation statistics (mean coordination z(t), final tetrahedral fraction) of the implicit gel,
+and the solvent's shear viscosity (where the authors' BoxShear differs, the difference is asserted as measured).
+The default run keeps one short scene per quantity; ``-m slow`` runs several seeds. Numbers in docs/sim.md.
+"""
+
+import numpy as np
+import pytest
+
+import gelnet
+import gelnet.sim as gs
+from gelnet.sim import _hoomd as H
+from gelnet.topology import contact_network, tetrahedra
+
+hoomd = pytest.importorskip("hoomd", reason=f"HOOMD-blue is not installed ({H.INSTALL_HINT})")
+if not H.detect_features(hoomd).authors_dpdmorse:  # pragma: no cover - stock HOOMD
+    pytest.skip("HOOMD-blue without the authors' DPDMorse (stock build)", allow_module_level=True)
+
+ENGINES = ("embedded", "hoomd")
+
+
+def _log(path, key):
+    import gsd.hoomd
+
+    with gsd.hoomd.open(str(path)) as f:
+        steps = np.array([int(fr.configuration.step) for fr in f])
+        vals = np.array([np.asarray(fr.log[key], dtype=np.float64) for fr in f])
+    return steps, vals
+
+
+def explicit_fluid(seed, *, L=10.0, time=0.6, **extra):
+    d = {"name": "same-physics-fluid", "fidelity": "explicit",
+         "system": {"L": L, "phi": 0.02, "large_fraction": 0.0, "solvent": True},
+         "interactions": {"dpd": True, "morse": False},
+         "protocol": {"seed": seed, "equilibrate": 0.1, "gelate": time},
+         "output": {"frame_period": 50, "log_period": 20, "checkpoint_period": 100000}}
+    for k, v in extra.items():
+        d.setdefault(k, {}).update(v)
+    return gs.Scene.from_dict(d)
+
+
+def implicit_gel(seed, *, L=20.0, gelate=4.0):
+    return gs.Scene.from_dict({"name": "same-physics-gel", "system": {"L": L},
+                               "protocol": {"seed": seed, "equilibrate": 0.2, "gelate": gelate},
+                               "output": {"frame_period": 500, "log_period": 100, "checkpoint_period": 100000}})
+
+
+def dpd_temperature(engine, seed, tmp_path, **kw):
+    res = gs.run(explicit_fluid(seed, **kw), engine=engine, out=tmp_path / f"T-{engine}-{seed}")
+    steps, T = _log(res.log, "md/compute/ThermodynamicQuantities/kinetic_temperature")
+    return float(np.mean(T[len(T) // 2:, 0]))
+
+
+def coordination_curve(engine, seed, tmp_path, **kw):
+    sc = implicit_gel(seed, **kw)
+    res = gs.run(sc, engine=engine, out=tmp_path / f"z-{engine}-{seed}")
+    tr = gelnet.io.open(res.trajectory)
+    z, tet = [], 0.0
+    for fr in tr:
+        net = contact_network(fr, delta=3.0 / sc.interactions.kappa)
+        z.append(2 * net.n_bonds / fr.positions.shape[0])
+    net = contact_network(tr[-1], delta=3.0 / sc.interactions.kappa)
+    tet = float(np.mean(tetrahedra(net).bond_mask)) if net.n_bonds else 0.0
+    return np.array(z), tet
+
+
+def test_dpd_temperature_fast(tmp_path):
+    """One short explicit scene per engine from the same start: the same DPD temperature history.
+
+    The lattice start heats the fluid to ~0.115 and the DPD thermostat brings it back over a few time units
+    (both engines: docs/sim.md), so the engines are compared with each other at equal times (3 %) and with kT
+    loosely (15 %)."""
+    T = {e: dpd_temperature(e, 1, tmp_path, time=0.5) for e in ENGINES}
+    assert abs(T["hoomd"] / T["embedded"] - 1) < 0.03, T
+    for e in ENGINES:
+        assert abs(T[e] / 0.1 - 1) < 0.15, T
+
+
+def test_gelation_fast(tmp_path):
+    """One short implicit gel per engine: bonds form at the same pace (z within 25 % after 4 time units)."""
+    z = {e: coordination_curve(e, 2, tmp_path, gelate=2.0)[0] for e in ENGINES}
+    assert z["embedded"][0] == z["hoomd"][0]  # the same start
+    assert abs(z["hoomd"][-1] / z["embedded"][-1] - 1) < 0.25, z
+
+
+@pytest.mark.slow
+def test_dpd_temperature_seeds(tmp_path):
+    T = {e: [dpd_temperature(e, s, tmp_path, time=2.0) for s in (1, 2, 3)] for e in ENGINES}
+    print("DPD temperature", T)
+    for e in ENGINES:
+        assert abs(np.mean(T[e]) / 0.1 - 1) < 0.08, T
+    spread = max(np.std(T["embedded"]), np.std(T["hoomd"]), 1e-3)
+    assert abs(np.mean(T["embedded"]) - np.mean(T["hoomd"])) < 4 * spread, T
+
+
+@pytest.mark.slow
+def test_gelation_statistics_seeds(tmp_path):
+    out = {e: [coordination_curve(e, s, tmp_path) for s in (1, 2, 3)] for e in ENGINES}
+    z = {e: np.array([c[0] for c in out[e]]) for e in ENGINES}
+    tet = {e: np.array([c[1] for c in out[e]]) for e in ENGINES}
+    print("z(t)", {e: z[e].mean(axis=0).round(3).tolist() for e in ENGINES},
+          {e: z[e].std(axis=0).round(3).tolist() for e in ENGINES}, "tetrahedral fraction", tet)
+    for k in range(1, z["embedded"].shape[1]):
+        spread = max(z["embedded"][:, k].std(), z["hoomd"][:, k].std(), 0.02)
+        assert abs(z["embedded"][:, k].mean() - z["hoomd"][:, k].mean()) < 4 * spread, (k, z)
+    spread = max(tet["embedded"].std(), tet["hoomd"].std(), 0.02)
+    assert abs(tet["embedded"].mean() - tet["hoomd"].mean()) < 4 * spread, tet
+
+
+def sheared_fluid(engine, seed, tmp_path, rate=1.0):
+    sc = explicit_fluid(seed, time=0.3, protocol={"shear": {"strain": 2.0, "rate": rate}},
+                        output={"shear_log_period": 10, "shear_frame_period": 200})
+    res = gs.run(sc, engine=engine, out=tmp_path / f"eta-{engine}-{seed}")
+    steps, s = _log(res.log, "gelnet/shear_stress")
+    start = 400 + int(1.0 / sc.protocol.dt)  # equilibrate + gelate, then one strain unit to steady state
+    sel = steps > start
+    import gsd.hoomd
+
+    with gsd.hoomd.open(str(res.trajectory)) as f:
+        fr = f[-1]
+        y, vx = fr.particles.position[:, 1], fr.particles.velocity[:, 0]
+        w = fr.particles.typeid == 2
+        edge = np.abs(y[w]) > 0.4 * sc.system.L
+        lag = float(np.mean(np.abs(vx[w][edge])) / np.mean(np.abs(rate * y[w][edge])))
+    return float(np.mean(s[sel, 0]) / rate), lag
+
+
+@pytest.mark.slow
+def test_sheared_fluid_viscosity(tmp_path):
+    """The solvent viscosity from a sheared DPD fluid (L = 10, rate 1, strain 2).
+
+    Embedded (Lees-Edwards): eta near the Groot-Warren estimate 0.32. HOOMD with the authors' BoxShear (measured,
+    docs/sim.md): no velocity remap at the y faces and no image streaming velocity in the pair drag, so the
+    layers at the faces are dragged together (edge beads at ~70 % of the affine speed) and the measured
+    stress is not the viscous one; asserted as that measured difference, not as agreement."""
+    eta = {e: [sheared_fluid(e, s, tmp_path) for s in (1, 2)] for e in ENGINES}
+    print("eta, edge speed / affine", eta)
+    emb = np.array(eta["embedded"])
+    hd = np.array(eta["hoomd"])
+    assert abs(emb[:, 0].mean() / 0.32 - 1) < 0.25
+    assert abs(emb[:, 1].mean() - 1) < 0.1  # the affine profile holds to the faces
+    assert hd[:, 1].mean() < 0.85 and hd[:, 0].mean() < 0.5 * emb[:, 0].mean()

@@ -757,7 +757,7 @@ def run(scene, *, engine: str | None = None, out=None, resume: bool = False, pro
     engine_options : dict, optional
         Keyword options of the other engines: for "lammps" ``np`` (MPI ranks, default 1),
         ``drop_lubrication`` (run a lubricated scene as CM-DPD without squeeze lubrication), ``neighbor``
-        ("multi" or "bin"), ``timeout``; for "hoomd" ``device`` ("auto", "cpu", "gpu"). See
+        ("multi" or "bin"), ``timeout``; for "hoomd" ``device`` ("auto", "cpu", "gpu") and ``backend`` ("auto", "authors", "stock"). See
         ``gelnet.sim._lammps.run_lammps`` and ``gelnet.sim._hoomd.run_hoomd``.
 
     Returns

@@ -24,15 +24,19 @@ The HOOMD API used here was read from the glotzerlab/hoomd-blue sources (cited n
   ``gamma[type]``; drag -gamma v (towards v = 0, not towards a streaming profile).
 - ``hoomd/md/force.py`` (v4.x): ``Force.forces`` (N, 3) and ``Force.virials`` (N, 6: xx, xy, xz, yy, yz, zz)
   in tag order, virials only when ``Simulation.always_compute_pressure`` is True.
-- ``hoomd/md/deformer.py`` (v7.2.0, PR #2122) ``LeesEdwardsBoxDeformer(shear_rate, max_tilt=0.5)`` passed as
-  ``hoomd.md.Integrator(dt=..., deformer=...)``; the trunk has it as ``hoomd/md/deform.py`` (2026) with the
-  same signature; a development branch had ``hoomd/md/box_deformer.py`` with ``max_xy_tilt`` and
-  ``Integrator.box_deformer``. All three are detected by feature (:func:`detect_features`).
-- ``hoomd/logging`` ``Logger.__setitem__(namespace, (callable, category))`` for custom loggables;
-  ``hoomd.write.GSD(trigger, filename, filter=..., mode=..., dynamic=..., logger=...)``.
-- The authors' modified build (PRO-CF group, "RHEOINF"/"PROCF2023" markers): ``EvaluatorPairDPDThermoDPDMorse.h``
-  with params ``A0, gamma, D0, alpha, r0, eta, f_contact, a1, a2, rcut`` (all on the surface gap h; solvent
-  must be type id 0 with diameter 1), exposed in Python as ``hoomd.md.pair.DPDMorse`` (its changelog).
+- A ``LeesEdwardsBoxDeformer(shear_rate, max_tilt=0.5)`` passed as ``hoomd.md.Integrator(dt=..., deformer=...)``
+  (or set as ``Integrator.box_deformer``, with ``max_xy_tilt``), looked for in ``hoomd.md.deform``,
+  ``hoomd.md.deformer`` and ``hoomd.md.box_deformer`` and detected by feature (:func:`detect_features`). Which
+  HOOMD-blue release ships one is **unverified** (earlier notes here said "7.2.0, PR #2122"; no such release was
+  installed to check, and the authors' 4.2.1 build has none).
+- The authors' modified build 4.2.1 + procf 9ba0ee7 (vendored wheel; API from its installed docstrings, behaviour
+  measured, docs/sim.md "The authors' HOOMD-blue build, measured"): ``hoomd.md.pair.DPDMorse(nlist, kT,
+  default_r_cut, ..., scaled_D0, sys_kT)`` with params ``A0, gamma, D0, alpha, r0, eta, f_contact, a1, a2, rcut``
+  (on the surface gap h; radii from the diameters, type id 0 = solvent with its radius zeroed);
+  ``hoomd.md.pair.Morse`` with the extra ``f_contact`` and ``scaled_D0``; ``hoomd.update.BoxShear(trigger, vinf,
+  deltaT, flip)``.
+- Trajectory and log are written by gelnet (``_Output``) in the embedded engine's schema; ``hoomd.write.GSD.write``
+  only writes the restart file.
 """
 
 from __future__ import annotations

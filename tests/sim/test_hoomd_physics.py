@@ -133,7 +133,7 @@ def test_sheared_fluid_viscosity(tmp_path):
 
     Embedded (Lees-Edwards): eta near the Groot-Warren estimate 0.32. HOOMD with the authors' BoxShear (measured,
     docs/sim.md): no velocity remap at the y faces and no image streaming velocity in the pair drag, so the
-    layers at the faces are dragged together (edge beads at ~70 % of the affine speed) and the measured
+    layers at the faces are dragged together (edge beads at ~52 % of the affine speed) and the measured
     stress is not the viscous one; asserted as that measured difference, not as agreement."""
     eta = {e: [sheared_fluid(e, s, tmp_path) for s in (1, 2)] for e in ENGINES}
     print("eta, edge speed / affine", eta)

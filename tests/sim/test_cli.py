@@ -26,7 +26,14 @@ def test_main_simulate_usage_errors(tmp_path, capsys):
     assert gs.main_simulate(["--scene", "nope", "--out", str(tmp_path / "x"), "--quiet"]) == 2
     assert "Unknown scene" in capsys.readouterr().err
     path = tiny().write(tmp_path / "tiny.toml")
-    assert gs.main_simulate(["--scene", str(path), "--out", str(tmp_path / "y"), "--engine", "hoomd", "--quiet"]) == 1
+    # the hoomd engine: runs where HOOMD-blue is installed (the vendored build in CI), else exit 1 with the hint
+    try:
+        import hoomd  # noqa: F401
+
+        want = 0
+    except ImportError:
+        want = 1
+    assert gs.main_simulate(["--scene", str(path), "--out", str(tmp_path / "y"), "--engine", "hoomd", "--quiet"]) == want
 
 
 def test_main_simulate_engine_options_checked(tmp_path, capsys):

@@ -142,3 +142,38 @@ def test_sheared_fluid_viscosity(tmp_path):
     assert abs(emb[:, 0].mean() / 0.32 - 1) < 0.25
     assert abs(emb[:, 1].mean() - 1) < 0.1  # the affine profile holds to the faces
     assert hd[:, 1].mean() < 0.85 and hd[:, 0].mean() < 0.5 * emb[:, 0].mean()
+
+
+def colloid_msd(engine, seed, tmp_path, time=2.0):
+    """Mean-square displacement of the small colloids in the explicit solvent (no Morse), from the gelation
+    stage's start, at each frame: (times, msd)."""
+    import gsd.hoomd
+
+    sc = explicit_fluid(seed, time=time, system={"phi": 0.1}, output={"frame_period": 200})
+    res = gs.run(sc, engine=engine, out=tmp_path / f"D-{engine}-{seed}")
+    with gsd.hoomd.open(str(res.trajectory)) as f:
+        frames = [fr for fr in f if int(fr.configuration.step) >= 100]  # from the end of equilibration
+        col = frames[0].particles.typeid == 0
+        L = sc.system.L
+
+        def unwrapped(fr):
+            return fr.particles.position[col].astype(np.float64) + L * fr.particles.image[col]
+
+        x0 = unwrapped(frames[0])
+        t = np.array([(int(fr.configuration.step) - int(frames[0].configuration.step)) * sc.protocol.dt
+                      for fr in frames])
+        msd = np.array([np.mean(np.sum((unwrapped(fr) - x0) ** 2, axis=1)) for fr in frames])
+    return t, msd
+
+
+@pytest.mark.slow
+def test_colloid_diffusion_seeds(tmp_path):
+    """Small colloids (phi = 0.1, ~24 per box) in the DPD solvent: the same MSD(t) on both engines."""
+    out = {e: [colloid_msd(e, s, tmp_path) for s in (1, 2, 3)] for e in ENGINES}
+    m = {e: np.array([o[1] for o in out[e]]) for e in ENGINES}
+    t = out["embedded"][0][0]
+    print("t", t.round(2).tolist(), "MSD", {e: m[e].mean(axis=0).round(4).tolist() for e in ENGINES},
+          {e: m[e].std(axis=0).round(4).tolist() for e in ENGINES})
+    for k in range(1, len(t)):
+        spread = max(m["embedded"][:, k].std(), m["hoomd"][:, k].std(), 1e-3)
+        assert abs(m["embedded"][:, k].mean() - m["hoomd"][:, k].mean()) < 4 * spread, (k, m)

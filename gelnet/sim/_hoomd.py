@@ -372,6 +372,10 @@ def hoomd_plan(scene, *, features: HoomdFeatures | None = None, backend: str = "
     gamma_i = 6 pi eta0 a_i; explicit: ``ConstantVolume`` without thermostat (the DPD thermostat), with a
     ``Langevin`` bath of gamma = 10 m during "equilibrate" (as the embedded engine).
 
+    The authors' backend puts every pair term in one ``DPDMorse`` entry per type pair (``_dpdmorse_params``):
+    gelnet's parameters mapped to their measured law (docs/sim.md, "The authors' HOOMD-blue build, measured"),
+    ``problems`` where a scene needs what their law fixes (contact range, lubrication floor 0.001).
+
     Examples
     --------
     >>> plan = hoomd_plan({"system": {"L": 16.0}, "protocol": {"gelate": 1.0}})

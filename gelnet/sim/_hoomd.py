@@ -78,8 +78,10 @@ AUTHORS_NOTE = (
 )
 BOXSHEAR_NOTE = (
     "the authors' BoxShear (measured) tilts the box and flips xy -> xy - 1 at +1/2 but does not remap velocities "
-    "at the y faces, and the pair forces see v_i - v_j without the image's streaming velocity: the DPD drag "
-    "across the y faces pulls the flow towards a zigzag profile, not Lees-Edwards (docs/sim.md)."
+    "at the y faces, and the pair forces see v_i - v_j without the image's streaming velocity: it is not "
+    "Lees-Edwards. In a sheared DPD fluid (L = 10, rate 1) the layers at the y faces move at ~52 % of the affine "
+    "speed and sigma_xy / rate is ~0 instead of the viscosity 0.31 (docs/sim.md): treat sheared stresses from "
+    "this build with care, or use engine='embedded'."
 )
 MAX_TILT = 0.5  # gelnet's (and HOOMD's default) flip point: xy -> xy - 1 beyond 1/2
 
@@ -937,6 +939,12 @@ def run_hoomd(scene, *, out, resume: bool = False, progress: bool = False, devic
     SimulationError
         Existing output without ``resume``.
 
+    Warns
+    -----
+    GelnetWarning
+        On the authors' build: a lubricated scene at kT > 0 (their lubrication noise breaks
+        fluctuation-dissipation) and a shear stage (their ``BoxShear`` is not Lees-Edwards); both measured.
+
     Notes
     -----
     The start is gelnet's own :func:`~gelnet.sim.random_placement` with the embedded engine's random stream, so
@@ -955,6 +963,8 @@ def run_hoomd(scene, *, out, resume: bool = False, progress: bool = False, devic
         raise MissingDependencyError(" ".join(plan.problems))
     if plan.backend == "authors-DPDMorse" and scene.interactions.lubrication and any(s.kT > 0 for s in plan.stages):
         warnings.warn(AUTHORS_NOTE, GelnetWarning, stacklevel=2)  # their lubrication noise breaks FDT
+    if any(s.deformer and s.deformer.get("kind") == "BoxShear" for s in plan.stages):
+        warnings.warn(BOXSHEAR_NOTE, GelnetWarning, stacklevel=2)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     restart = out / RESTART

@@ -663,7 +663,8 @@ def test_authors_build_shears_with_box_shear(fake_hoomd, tmp_path):
     h = fake_hoomd(dpdmorse=True)
     sc = _explicit(protocol={"equilibrate": 0.002, "gelate": 0.002, "shear": {"strain": 0.0005, "rate": 0.1}},
                    output={"frame_period": 1, "log_period": 1, "checkpoint_period": 1})
-    gs.run(sc, engine="hoomd", out=tmp_path / "s")
+    with pytest.warns(Warning, match="not Lees-Edwards"):
+        gs.run(sc, engine="hoomd", out=tmp_path / "s")
     assert _names(h.calls, "BoxShear") == [{"trigger": ("Periodic", 1), "vinf": pytest.approx(0.1 * 15.0),
                                             "deltaT": 1e-3, "flip": True}]
     assert _names(h.calls, "run")[-1]["forces"] == ["DPDMorse"]

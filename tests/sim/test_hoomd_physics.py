@@ -112,7 +112,11 @@ def test_gelation_statistics_seeds(tmp_path):
 def sheared_fluid(engine, seed, tmp_path, rate=1.0):
     sc = explicit_fluid(seed, time=0.3, protocol={"shear": {"strain": 2.0, "rate": rate}},
                         output={"shear_log_period": 10, "shear_frame_period": 200})
-    res = gs.run(sc, engine=engine, out=tmp_path / f"eta-{engine}-{seed}")
+    if engine == "hoomd":
+        with pytest.warns(Warning, match="not Lees-Edwards"):
+            res = gs.run(sc, engine=engine, out=tmp_path / f"eta-{engine}-{seed}")
+    else:
+        res = gs.run(sc, engine=engine, out=tmp_path / f"eta-{engine}-{seed}")
     steps, s = _log(res.log, "gelnet/shear_stress")
     start = 400 + int(1.0 / sc.protocol.dt)  # equilibrate + gelate, then one strain unit to steady state
     sel = steps > start

@@ -708,4 +708,5 @@ def test_real_hoomd_two_particle_forces():
 def test_real_hoomd_selftest_quick():
     from gelnet.sim import selftest
 
-    assert selftest("hoomd", quick=True).exit_code in (0, 1)
+    res = selftest("hoomd", quick=True, stream=None)
+    assert res.exit_code == 0, res.to_dataframe().query("not passed")

@@ -49,7 +49,8 @@ def pytest_runtest_makereport(item, call):
     rep = outcome.get_result()
     if HOOMD_REQUIRED and rep.skipped and _is_hoomd_skip(rep):
         rep.outcome = "failed"
-        rep.longrepr = f"HOOMD test skipped while HOOMD is required (vendored wheel / GELNET_REQUIRE_HOOMD): {rep.longrepr}"
+        rep.longrepr = ("HOOMD test skipped while HOOMD is required (vendored wheel / GELNET_REQUIRE_HOOMD): "
+                        f"{rep.longrepr}")
 
 
 @pytest.hookimpl(hookwrapper=True)

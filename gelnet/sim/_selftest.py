@@ -350,8 +350,8 @@ def selftest(engine: str = "embedded", *, quick: bool = False, stream=sys.stdout
     -----
     Force rows: Morse + contact for S-S, S-L, L-L at six gaps (overlap to the Morse range), three particles,
     squeeze lubrication with a relative velocity (embedded and the authors' HOOMD build; the others run CM-DPD
-    without squeeze lubrication), DPD repulsion bead-bead and colloid-bead at several gaps, DPD drag with a relative velocity
-    (bead pairs on r, colloid pairs on h). Tolerances: 1e-9 relative for the embedded engine; 1e-6 for the
+    without squeeze lubrication), DPD repulsion bead-bead and colloid-bead at several gaps, DPD drag with a
+    relative velocity (bead pairs on r, colloid pairs on h). Tolerances: 1e-9 relative for the embedded engine; 1e-6 for the
     others, 2e-4 of the contact scale where HOOMD's contact table interpolates (0 < h < 0.001). On the
     authors' HOOMD build the expected values follow their measured conventions: contact only at h <= 0, and one
     cutoff for every term in the lubrication rows (docs/sim.md). Smoke run:

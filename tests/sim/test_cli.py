@@ -33,7 +33,8 @@ def test_main_simulate_usage_errors(tmp_path, capsys):
         want = 0
     except ImportError:
         want = 1
-    assert gs.main_simulate(["--scene", str(path), "--out", str(tmp_path / "y"), "--engine", "hoomd", "--quiet"]) == want
+    args = ["--scene", str(path), "--out", str(tmp_path / "y"), "--engine", "hoomd", "--quiet"]
+    assert gs.main_simulate(args) == want
 
 
 def test_main_simulate_engine_options_checked(tmp_path, capsys):

@@ -31,7 +31,6 @@ import gelnet.sim as gs
 from gelnet.sim import _engine as E
 from gelnet.sim import _hoomd as H
 from gelnet.sim import _reference as R
-from gelnet.sim._kernels_meta import P_KT
 
 hoomd = pytest.importorskip("hoomd", reason=f"HOOMD-blue is not installed ({H.INSTALL_HINT})")
 if not H.detect_features(hoomd).authors_dpdmorse:  # pragma: no cover - stock HOOMD

@@ -24,15 +24,19 @@ The HOOMD API used here was read from the glotzerlab/hoomd-blue sources (cited n
   ``gamma[type]``; drag -gamma v (towards v = 0, not towards a streaming profile).
 - ``hoomd/md/force.py`` (v4.x): ``Force.forces`` (N, 3) and ``Force.virials`` (N, 6: xx, xy, xz, yy, yz, zz)
   in tag order, virials only when ``Simulation.always_compute_pressure`` is True.
-- ``hoomd/md/deformer.py`` (v7.2.0, PR #2122) ``LeesEdwardsBoxDeformer(shear_rate, max_tilt=0.5)`` passed as
-  ``hoomd.md.Integrator(dt=..., deformer=...)``; the trunk has it as ``hoomd/md/deform.py`` (2026) with the
-  same signature; a development branch had ``hoomd/md/box_deformer.py`` with ``max_xy_tilt`` and
-  ``Integrator.box_deformer``. All three are detected by feature (:func:`detect_features`).
-- ``hoomd/logging`` ``Logger.__setitem__(namespace, (callable, category))`` for custom loggables;
-  ``hoomd.write.GSD(trigger, filename, filter=..., mode=..., dynamic=..., logger=...)``.
-- The authors' modified build (PRO-CF group, "RHEOINF"/"PROCF2023" markers): ``EvaluatorPairDPDThermoDPDMorse.h``
-  with params ``A0, gamma, D0, alpha, r0, eta, f_contact, a1, a2, rcut`` (all on the surface gap h; solvent
-  must be type id 0 with diameter 1), exposed in Python as ``hoomd.md.pair.DPDMorse`` (its changelog).
+- A ``LeesEdwardsBoxDeformer(shear_rate, max_tilt=0.5)`` passed as ``hoomd.md.Integrator(dt=..., deformer=...)``
+  (or set as ``Integrator.box_deformer``, with ``max_xy_tilt``), looked for in ``hoomd.md.deform``,
+  ``hoomd.md.deformer`` and ``hoomd.md.box_deformer`` and detected by feature (:func:`detect_features`). Which
+  HOOMD-blue release ships one is **unverified** (earlier notes here said "7.2.0, PR #2122"; no such release was
+  installed to check, and the authors' 4.2.1 build has none).
+- The authors' modified build 4.2.1 + procf 9ba0ee7 (vendored wheel; API from its installed docstrings, behaviour
+  measured, docs/sim.md "The authors' HOOMD-blue build, measured"): ``hoomd.md.pair.DPDMorse(nlist, kT,
+  default_r_cut, ..., scaled_D0, sys_kT)`` with params ``A0, gamma, D0, alpha, r0, eta, f_contact, a1, a2, rcut``
+  (on the surface gap h; radii from the diameters, type id 0 = solvent with its radius zeroed);
+  ``hoomd.md.pair.Morse`` with the extra ``f_contact`` and ``scaled_D0``; ``hoomd.update.BoxShear(trigger, vinf,
+  deltaT, flip)``.
+- Trajectory and log are written by gelnet (``_Output``) in the embedded engine's schema; ``hoomd.write.GSD.write``
+  only writes the restart file.
 """
 
 from __future__ import annotations
@@ -74,8 +78,10 @@ AUTHORS_NOTE = (
 )
 BOXSHEAR_NOTE = (
     "the authors' BoxShear (measured) tilts the box and flips xy -> xy - 1 at +1/2 but does not remap velocities "
-    "at the y faces, and the pair forces see v_i - v_j without the image's streaming velocity: the DPD drag "
-    "across the y faces pulls the flow towards a zigzag profile, not Lees-Edwards (docs/sim.md)."
+    "at the y faces, and the pair forces see v_i - v_j without the image's streaming velocity: it is not "
+    "Lees-Edwards. In a sheared DPD fluid (L = 10, rate 1) the layers at the y faces move at ~52 % of the affine "
+    "speed and sigma_xy / rate is ~0 instead of the viscosity 0.31 (docs/sim.md): treat sheared stresses from "
+    "this build with care, or use engine='embedded'."
 )
 MAX_TILT = 0.5  # gelnet's (and HOOMD's default) flip point: xy -> xy - 1 beyond 1/2
 
@@ -368,6 +374,10 @@ def hoomd_plan(scene, *, features: HoomdFeatures | None = None, backend: str = "
     gamma_i = 6 pi eta0 a_i; explicit: ``ConstantVolume`` without thermostat (the DPD thermostat), with a
     ``Langevin`` bath of gamma = 10 m during "equilibrate" (as the embedded engine).
 
+    The authors' backend puts every pair term in one ``DPDMorse`` entry per type pair (``_dpdmorse_params``):
+    gelnet's parameters mapped to their measured law (docs/sim.md, "The authors' HOOMD-blue build, measured"),
+    ``problems`` where a scene needs what their law fixes (contact range, lubrication floor 0.001).
+
     Examples
     --------
     >>> plan = hoomd_plan({"system": {"L": 16.0}, "protocol": {"gelate": 1.0}})
@@ -381,6 +391,8 @@ def hoomd_plan(scene, *, features: HoomdFeatures | None = None, backend: str = "
     sy, ia = scene.system, scene.interactions
     explicit = scene.fidelity == "explicit"
     sysd = build_system(scene)
+    counts = np.bincount(sysd["typ"], minlength=len(sysd["types"]))
+    present = {t for t, c in zip(sysd["types"], counts) if c > 0}
     names = ["S", "L", "W"] if explicit else ["S", "L"]
     a = {"S": sy.a_small, "L": sy.a_large, "W": 0.0}
     m = {"S": sy.colloid_mass(sy.a_small), "L": sy.colloid_mass(sy.a_large), "W": sy.solvent_mass}
@@ -416,6 +428,8 @@ def hoomd_plan(scene, *, features: HoomdFeatures | None = None, backend: str = "
     for st in stages(scene):
         dpd, morse, table, dpdm = {}, {}, {}, {}
         for ti, tj in _pairs(types):
+            if ti not in present or tj not in present:
+                continue  # no such particles: r_cut 0 (HOOMD's neighbour list would size itself by the pair)
             ai, aj = a[ti], a[tj]
             colloid = ai > 0 and aj > 0
             D = ai + aj
@@ -925,6 +939,12 @@ def run_hoomd(scene, *, out, resume: bool = False, progress: bool = False, devic
     SimulationError
         Existing output without ``resume``.
 
+    Warns
+    -----
+    GelnetWarning
+        On the authors' build: a lubricated scene at kT > 0 (their lubrication noise breaks
+        fluctuation-dissipation) and a shear stage (their ``BoxShear`` is not Lees-Edwards); both measured.
+
     Notes
     -----
     The start is gelnet's own :func:`~gelnet.sim.random_placement` with the embedded engine's random stream, so
@@ -943,6 +963,8 @@ def run_hoomd(scene, *, out, resume: bool = False, progress: bool = False, devic
         raise MissingDependencyError(" ".join(plan.problems))
     if plan.backend == "authors-DPDMorse" and scene.interactions.lubrication and any(s.kT > 0 for s in plan.stages):
         warnings.warn(AUTHORS_NOTE, GelnetWarning, stacklevel=2)  # their lubrication noise breaks FDT
+    if any(s.deformer and s.deformer.get("kind") == "BoxShear" for s in plan.stages):
+        warnings.warn(BOXSHEAR_NOTE, GelnetWarning, stacklevel=2)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     restart = out / RESTART

@@ -239,6 +239,28 @@ def _cmd_demo(args) -> int:
     return 0
 
 
+def _int_list(text: str, flag: str) -> list[int]:
+    try:
+        return [int(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        from .errors import InvalidInputError
+
+        raise InvalidInputError(f"{flag} takes comma-separated integers, e.g. 0,1,2. Got {text!r}.") from None
+
+
+def _cmd_reproduce(args) -> int:
+    from .reproduce import reproduce
+
+    r = reproduce(args.out, scale=args.scale, systems=[s.strip() for s in args.systems.split(",") if s.strip()],
+                  sim_seeds=_int_list(args.sim_seeds, "--sim-seeds"),
+                  cluster_seeds=_int_list(args.cluster_seeds, "--cluster-seeds"), engine=args.engine,
+                  progress=not args.quiet, say=(lambda m: None) if args.quiet else (lambda m: print(m, file=sys.stderr)))
+    counts = r.findings["verdict"].value_counts().to_dict()
+    print(f"findings: {r.out / 'findings.csv'} ({', '.join(f'{v} {k}' for k, v in counts.items())}); "
+          f"gelnet report {r.out} --out {r.out / 'report'} shows them with the figures")
+    return 0
+
+
 # ---------------------------------------------------------------------- parser
 def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="gelnet", description="Structure and mechanics of colloidal gels.")
@@ -311,6 +333,15 @@ def _parser() -> argparse.ArgumentParser:
                    help="simulation seed (default: the demo scene's, which makes gelnet.datasets.demo_gel()) and analysis seed (default 0)")
     p.add_argument("--delta", type=float, default=0.05)
     p.add_argument("--quiet", action="store_true")
+
+    p = sub.add_parser("reproduce", help="the paper's three systems: simulate, analyse, findings table")
+    p.add_argument("--out", required=True, help="output directory (a rerun resumes and reuses what is done)")
+    p.add_argument("--scale", default="reduced", choices=("reduced", "full"))
+    p.add_argument("--systems", default="small,bimodal,large", help="comma-separated subset of small,bimodal,large")
+    p.add_argument("--sim-seeds", default="1,2", help="comma-separated simulation seeds")
+    p.add_argument("--cluster-seeds", default="0,1,2", help="comma-separated clustering seeds")
+    p.add_argument("--engine", default="embedded", choices=("embedded", "lammps", "hoomd"))
+    p.add_argument("--quiet", action="store_true")
     return ap
 
 
@@ -329,7 +360,7 @@ def main(argv: list[str] | None = None) -> int:
             ap.print_help()
             return 2
         handler = {"info": _cmd_info, "contacts": _cmd_contacts, "analyze": _cmd_analyze, "report": _cmd_report,
-                   "demo": _cmd_demo, "selftest": _cmd_selftest}[args.command]
+                   "demo": _cmd_demo, "selftest": _cmd_selftest, "reproduce": _cmd_reproduce}[args.command]
         handler = (lambda h: (lambda: h(args)))(handler)
     try:
         return handler()

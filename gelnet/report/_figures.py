@@ -488,7 +488,9 @@ def render(dirs, out, *, labels=None, dpi: int = 120) -> ReportResult:
     Parameters
     ----------
     dirs : path, sequence of paths, or Analysis objects
-        ``gelnet analyze`` output directories; several give side-by-side comparisons.
+        ``gelnet analyze`` output directories; several give side-by-side comparisons. A
+        ``gelnet reproduce`` directory gives its systems side by side (figures of each system's
+        first analysis, the findings table over all of its seeds).
     out : path
         Output directory.
     labels : sequence of str, optional
@@ -503,6 +505,12 @@ def render(dirs, out, *, labels=None, dpi: int = 120) -> ReportResult:
     if isinstance(dirs, (str, os.PathLike)):
         dirs = [dirs]
     dirs = list(dirs)
+    groups = None
+    if len(dirs) == 1 and isinstance(dirs[0], (str, os.PathLike)) and (Path(dirs[0]) / "reproduction.json").is_file():
+        # a `gelnet reproduce` directory: the figures of each system's first analysis, the findings over all seeds
+        record = json.loads((Path(dirs[0]) / "reproduction.json").read_text())
+        groups = {system: [a for run in runs for a in run["analyses"]] for system, runs in record["systems"].items()}
+        dirs, labels = [g[0] for g in groups.values()], list(groups)
     if labels is not None and len(labels) != len(dirs):
         raise InvalidInputError(f"render got {len(labels)} labels for {len(dirs)} runs.")
     out = check_output_dir(Path(out), owned=REPORT_FILES, owned_suffixes=REPORT_SUFFIXES)
@@ -524,7 +532,7 @@ def render(dirs, out, *, labels=None, dpi: int = 120) -> ReportResult:
             titles[fig.name] = fig.title
         from ._findings import findings
 
-        table = findings({r.label: [r] for r in runs})
+        table = findings({r.label: [r] for r in runs} if groups is None else groups)
         write_table(table, tmp / "findings.csv")
         data["findings"] = table
         write_text(tmp / "index.html", _html(runs, figures, titles, missing, table))

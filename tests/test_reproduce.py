@@ -1,0 +1,61 @@
+"""gelnet reproduce: the cost estimate, argument errors, and (slow) a tiny end-to-end reproduction."""
+
+import json
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+import gelnet.sim as gs
+from gelnet.cli import main
+from gelnet.reproduce import SYSTEMS, _scene, estimate_cost, reproduce
+
+TINY = {"system.L": 16.0, "protocol.equilibrate": 1.0, "protocol.gelate": 20.0, "protocol.shear.strain": 0.5,
+        "output.frame_period": 5000, "output.checkpoint_period": 10000}
+FAST = {"preset": "fast", "k_max": 6, "umap_epochs": 50}
+
+
+def test_cost_estimate_counts_particles_and_steps():
+    for system in SYSTEMS:
+        for scale in ("reduced", "full"):
+            sc = _scene(system, scale, 3, None)
+            assert sc.protocol.seed == 3
+            c = estimate_cost({"x": sc})["x"]
+            sy = sc.system
+            beads = round(sy.rho * sy.volume * (1 - sy.phi)) if sy.solvent else 0
+            assert c["particles"] == sy.n_colloids + beads
+            assert c["steps"] == sum(s.n_steps for s in gs.stages(sc))
+
+
+def test_bad_arguments_are_one_line_errors(tmp_path, capsys):
+    assert main(["reproduce", "--out", str(tmp_path / "r"), "--systems", "medium"]) != 0
+    assert "Unknown system 'medium'" in capsys.readouterr().err
+    assert main(["reproduce", "--out", str(tmp_path / "r"), "--sim-seeds", "a,b"]) != 0
+    assert "--sim-seeds takes comma-separated integers" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_tiny_reproduction_end_to_end(tmp_path):
+    out = tmp_path / "repro"
+    r = reproduce(out, systems=("bimodal", "small"), sim_seeds=(1, 2), cluster_seeds=(0, 1), cluster_options=FAST,
+                  scene_overrides=TINY, say=lambda m: None)
+    rec = json.loads((out / "reproduction.json").read_text())
+    assert set(rec["systems"]) == {"bimodal", "small"} and all(len(v) == 2 for v in rec["systems"].values())
+    assert all(len(v) == 4 for v in r.analyses.values())
+    table = pd.read_csv(out / "findings.csv")
+    row = table[(table["system"] == "bimodal") & (table["key"] == "broken_other")].iloc[0]
+    assert row["n"] == 4  # 2 simulation x 2 clustering seeds, each with yielding tables
+    # the quiescent frame is the last one before the shear: the yielding reference of every analysis
+    for runs in rec["systems"].values():
+        for run in runs:
+            summary = json.loads((Path(run["analyses"][0]) / "summary.json").read_text())
+            assert summary["params"]["reference"] == run["quiescent_frame"]
+            assert summary["yielding"]["frames"] >= 2
+    # gelnet report on the reproduction: both systems side by side, the findings over all seeds
+    assert main(["report", str(out), "--out", str(out / "report"), "--quiet"]) == 0
+    page = (out / "report" / "index.html").read_text()
+    assert "Findings: the paper beside gelnet" in page and "bimodal" in page and "small" in page
+    # a rerun resumes the finished runs and reuses the cached analyses: the same table
+    again = reproduce(out, systems=("bimodal", "small"), sim_seeds=(1, 2), cluster_seeds=(0, 1),
+                      cluster_options=FAST, scene_overrides=TINY, say=lambda m: None)
+    pd.testing.assert_frame_equal(again.findings, r.findings)

@@ -181,3 +181,31 @@ def test_colloid_diffusion_seeds(tmp_path):
     for k in range(1, len(t)):
         spread = max(m["embedded"][:, k].std(), m["hoomd"][:, k].std(), 1e-3)
         assert abs(m["embedded"][:, k].mean() - m["hoomd"][:, k].mean()) < 4 * spread, (k, m)
+
+
+@pytest.mark.slow
+def test_percolation_time_and_tetrahedra_same_within_seed_spread(tmp_path):
+    """Gelation to percolation on both engines (L = 20 implicit gel, t = 200, three seeds each): the time to
+    percolation (gelnet.topology.percolation_time, frames every 2 time units) and the final tetrahedral fraction
+    agree within the seed-to-seed spread. Measured 2026-12-17: t_perc 71.1 +- 10.1 (embedded) vs 72.5 +- 9.9
+    (HOOMD), tetrahedral fraction 0.39 +- 0.07 vs 0.48 +- 0.08 (docs/sim.md)."""
+    from gelnet.topology import percolation_time
+
+    t_perc, tet = {e: [] for e in ENGINES}, {e: [] for e in ENGINES}
+    for e in ENGINES:
+        for seed in (1, 2, 3):
+            sc = gs.Scene.from_dict({"name": "same-physics-perc", "system": {"L": 20.0},
+                                     "protocol": {"seed": seed, "equilibrate": 0.2, "gelate": 200.0},
+                                     "output": {"frame_period": 2000, "log_period": 1000,
+                                                "checkpoint_period": 1000000}})
+            res = gs.run(sc, engine=e, out=tmp_path / f"p-{e}-{seed}")
+            p = percolation_time(res.trajectory, origin=sc.protocol.equilibrate)
+            assert p.found, (e, seed)
+            t_perc[e].append(p.time)
+            with gelnet.io.open(res.trajectory) as tr:
+                net = contact_network(tr[-1], delta=3.0 / sc.interactions.kappa)
+            tet[e].append(float(np.mean(tetrahedra(net).bond_mask)))
+    for values, floor in ((t_perc, 2.0), (tet, 0.02)):
+        a, b = np.array(values["embedded"]), np.array(values["hoomd"])
+        se = np.sqrt(a.var(ddof=1) / len(a) + b.var(ddof=1) / len(b))
+        assert abs(a.mean() - b.mean()) <= 3 * se + floor, values

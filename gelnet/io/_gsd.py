@@ -309,21 +309,10 @@ class GSDReader:
         g = self._read_gsd(index)
         index = index % max(len(self), 1)
         # gsd fills absent chunks with defaults (or frame 0's data); look at the file to know what is really there
-        where = {name: self._stored(index, f"particles/{name}") for name in
-                 ("position", "typeid", "diameter", "image", "velocity")}
+        # (positions and type ids absent from a frame are gsd's defaults, zeros, as gsd.hoomd writes them: gsd
+        # omits a chunk equal to its default; only radii are never taken from a default)
+        where = {name: self._stored(index, f"particles/{name}") for name in ("diameter", "image", "velocity")}
         n, n0 = self._n(index), self._n(0)
-        if where["position"] in ("default", "absent") and n:
-            raise CorruptFileError(
-                f"Frame {index} of GSD file {self.path!r} has {n} particles but no positions of its own"
-                + (f" (frame 0 has {n0} particles, so gsd would report zeros)" if where["position"] == "default" else "")
-                + ": the file is incomplete. Re-write it with positions in every frame."
-            )
-        if where["typeid"] == "default" and len(g.particles.types or ()) > 1:
-            raise CorruptFileError(
-                f"Frame {index} of GSD file {self.path!r} has {n} particles (frame 0: {n0}) and no typeid of its own, "
-                f"so gsd would give every particle type {g.particles.types[0]!r}: the types are not stored. Re-write "
-                f"the file with particles/typeid in every frame whose particle count changes."
-            )
         if where["diameter"] == "default" and self._options["radius"] is None:
             raise InvalidInputError(
                 f"Frame {index} of GSD file {self.path!r} has {n} particles (frame 0: {n0}) and no diameters of its own; "

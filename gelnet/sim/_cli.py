@@ -81,9 +81,14 @@ def main_simulate(argv: list[str] | None = None) -> int:
 
             out = _default_out(scene) if args.out is None else args.out
             has_ck = (Path(out) / CHECKPOINT).is_file()
-            print(f"gelnet simulate: interrupted (Ctrl-C). "
-                  + (f"The checkpoint in {out} is valid: continue with gelnet simulate --scene {args.scene} --out "
-                     f"{out} --resume." if has_ck else f"No checkpoint was written yet; start again."),
+            again = list(sys.argv[2:] if argv is None else argv)
+            if args.out is None:
+                again += ["--out", str(out)]
+            if "--resume" not in again:
+                again.append("--resume")
+            print("gelnet simulate: interrupted (Ctrl-C). "
+                  + (f"The checkpoint in {out} is valid: continue with gelnet simulate {' '.join(again)}"
+                     if has_ck else "No checkpoint was written yet; start again."),
                   file=sys.stderr)
             return 130
     except GelnetError as exc:

@@ -276,12 +276,18 @@ class GSDReader:
         return bool(f.chunk_exists(frame=index, name=name) or f.chunk_exists(frame=0, name=name))
 
     def _read_gsd(self, index: int):
+        n = len(self._traj)
+        if not -n <= index < n:
+            raise IndexError(f"frame {index} is outside the {n} frames of {self.path!r}")
         try:
             return self._traj[index]
-        except IndexError:
-            raise
-        except (RuntimeError, ValueError, OSError) as exc:
-            raise CorruptFileError(f"Frame {index} of GSD file {self.path!r} could not be read: {exc}.") from exc
+        except (RuntimeError, ValueError, OSError, TypeError, KeyError, IndexError, UnicodeError) as exc:
+            # gsd's reader trips over garbled chunks in many ways (sizes that are not integers, names it
+            # cannot decode, chunks shorter than N): all mean the file is corrupt
+            raise CorruptFileError(
+                f"Frame {index} of GSD file {self.path!r} could not be read ({type(exc).__name__}: "
+                f"{' '.join(str(exc).split())}): the file is corrupt. Restore it or re-write it."
+            ) from exc
         except MemoryError:  # a garbled index entry claims a chunk of billions of rows
             raise CorruptFileError(
                 f"Frame {index} of GSD file {self.path!r} could not be read: a chunk claims more rows than fit in "

@@ -207,8 +207,12 @@ def cell_grid(s, matrix, periodic, rcut):
     periodic = np.asarray(periodic, dtype=np.bool_)
     lo, span = _fractional_setup(s, periodic)
     widths = 1.0 / np.linalg.norm(np.linalg.inv(matrix), axis=1)
-    ncell = np.maximum(1, np.floor(span * widths / rcut)).astype(np.int64)
-    while np.prod(ncell) > max(8 * len(s), 27):
+    cap = max(8 * len(s), 27)
+    with np.errstate(over="ignore", under="ignore", invalid="ignore"):
+        counts = np.floor(span * widths / rcut)
+    # clip before the integer cast (radii of 1e-300 give 1e300 cells) and multiply in float (no int64 overflow)
+    ncell = np.clip(np.nan_to_num(counts, nan=1.0, posinf=cap), 1, cap).astype(np.int64)
+    while float(np.prod(ncell.astype(np.float64))) > cap:
         ncell = np.maximum(1, ncell // 2)
     return lo, span, ncell
 

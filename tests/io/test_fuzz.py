@@ -241,6 +241,9 @@ def mutate(df, column, op, arg, row):
     return df
 
 
+ANY = object()
+
+
 def reference_table(df):
     """The frames a particle table means, by plain numpy; None when the table is not valid input."""
     cols = set(df.columns)
@@ -267,6 +270,8 @@ def reference_table(df):
         num[c] = v
     if np.any(num["radius"] <= 0):
         return None
+    if max(float(np.abs(num[a]).max()) for a in "xyz") > 1e99:
+        return ANY  # beyond Box's length range: refusing (with a GelnetError) or reading are both right
     for c in ("frame", "particle"):
         if c in num and (np.any(num[c] != np.round(num[c])) or np.any(np.abs(num[c]) > 2**53)):
             return None
@@ -309,6 +314,8 @@ def _table_mutation(n, n_frames, seed, column, op, arg, row, via):
         if via == "parquet":
             df = pd.read_parquet(source)
         want = reference_table(df)
+        if want is ANY:
+            return
         if want is None:
             assert kind == "error", f"gelnet read a table that is not valid input:\n{df}"
             return
@@ -373,7 +380,8 @@ def _frame_and_contacts(n, coords, radius, lengths, periodic, delta, offset):
     with np.errstate(all="ignore"):
         h = reference_contacts(pos, radii, L, periodic, delta)
     iu = np.triu_indices(n, 1)
-    tol = 64 * float(np.spacing(np.abs(pos).max() if n else 1.0)) + 1e-9 * max(delta, 1e-12)
+    with np.errstate(under="ignore"):
+        tol = 64 * float(np.spacing(np.abs(pos).max() if n else 1.0)) + 1e-9 * max(delta, 1e-12)
     sure = np.abs(h[iu] - delta) > tol
     want = {(int(a), int(b)) for a, b, s, hh in zip(*iu, sure, h[iu]) if s and hh <= delta}
     got = set(zip(net.i.tolist(), net.j.tolist()))

@@ -36,11 +36,24 @@ def _log_value(log: dict, key: str | None, candidates, what: str, func: str):
                 f"The '{what}_key' parameter of {func} names the log quantity {key!r}, which this GSD frame does not "
                 f"have. Logged quantities: {sorted(log) or 'none'}."
             )
-        return float(np.asarray(log[key]).ravel()[0])
+        return _number(log[key], key, what)
     for k in candidates:
         if k in log and np.size(log[k]) == 1:
-            return float(np.asarray(log[k]).ravel()[0])
+            return _number(log[k], k, what)
     return None
+
+
+def _number(value, key: str, what: str) -> float:
+    arr = np.asarray(value).ravel()
+    try:
+        if arr.dtype.kind not in "iufb" or arr.size == 0:
+            raise ValueError
+        return float(arr[0])
+    except (ValueError, TypeError):
+        raise CorruptFileError(
+            f"The GSD log quantity {key!r} ({what}) holds {arr[:3].tolist()!r} of dtype {arr.dtype}, not a number: the "
+            f"file is corrupt, or pass {what}_key= naming the right quantity."
+        ) from None
 
 
 def _keep_mask(types, typeid, solvent: frozenset) -> np.ndarray:

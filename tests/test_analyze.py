@@ -2,6 +2,7 @@
 
 import json
 import time
+import warnings
 
 import gsd.hoomd
 import networkx as nx
@@ -83,8 +84,10 @@ def test_summary_and_modulus_consistent(run, bonds):
     assert s["unavailable"] == {}
     assert s["mean_coordination"] == pytest.approx(2 * len(bonds) / frame.n_particles)
     # per-bond columns sum to the totals; the totals equal an independent shear_modulus call
-    res = gelnet.mechanics.shear_modulus(frame, potential=gelnet.mechanics.Morse(),
-                                         network=gelnet.topology.contact_network(frame, delta=0.05))
+    with warnings.catch_warnings():  # the frames are thermal: shear_modulus says they are far from force balance
+        warnings.simplefilter("ignore", gelnet.errors.ForceBalanceWarning)
+        res = gelnet.mechanics.shear_modulus(frame, potential=gelnet.mechanics.Morse(),
+                                             network=gelnet.topology.contact_network(frame, delta=0.05))
     assert s["modulus"]["G_A"] == pytest.approx(res.G_A, rel=1e-9)
     assert s["modulus"]["G_NA"] == pytest.approx(res.G_NA, rel=1e-6)
     assert bonds["G_A"].sum() == pytest.approx(res.G_A, rel=1e-9)

@@ -183,7 +183,9 @@ def frame_from_gsd(
         radii = np.asarray(p.diameter, dtype=np.float64).reshape(n)[keep] / 2.0
     images = None if p.image is None else np.asarray(p.image, dtype=np.int64).reshape(n, 3)[keep]
     vel = None if p.velocity is None else np.asarray(p.velocity, dtype=np.float64).reshape(n, 3)[keep]
-    step = int(c.step) if c.step is not None else 0
+    if c.step is not None and np.size(c.step) != 1:
+        raise CorruptFileError(f"GSD frame has a configuration/step chunk of {np.size(c.step)} values: the file is corrupt.")
+    step = int(np.asarray(c.step).ravel()[0]) if c.step is not None else 0
     strain = _log_value(log, strain_key, STRAIN_KEYS, "strain", func)
     time = _log_value(log, time_key, TIME_KEYS, "time", func)
     if dt is not None:

@@ -21,6 +21,32 @@ STRAIN_KEYS = ("gelnet/strain", "strain", "shear_strain", "gamma")
 TIME_KEYS = ("gelnet/time", "time")
 
 
+def _check_header(path: str) -> None:
+    """CorruptFileError when the GSD header places its index or name list beyond the end of the file.
+
+    gsd's C layer trusts these counts: a flipped bit there makes it allocate (and touch) tens of GB, or crash,
+    before any Python error can be raised. A valid file (gsd file layer 2.x) holds its whole allocated index
+    (32 bytes an entry) and name list (64 bytes an entry)."""
+    import struct
+
+    try:
+        size = os.path.getsize(path)
+        with open(path, "rb") as fh:
+            head = fh.read(256)
+    except OSError:
+        return  # gsd's own open reports it
+    if len(head) < 256 or head[:8] != GSD_MAGIC:
+        return  # gsd's own open refuses it cleanly
+    _, index_at, index_n, names_at, names_n = struct.unpack_from("<5Q", head, 0)
+    (version,) = struct.unpack_from("<I", head, 44)
+    entry = 64 if version >> 16 >= 2 else 0
+    if index_at + 32 * index_n > size or (entry and names_at + entry * names_n > size):
+        raise CorruptFileError(
+            f"The GSD header of {path!r} places its index or name list beyond the end of the {size}-byte file: the "
+            f"file is truncated or corrupt. Restore it, or re-write it."
+        )
+
+
 def _sniff_gsd(head: bytes) -> bool:
     return head[:8] == GSD_MAGIC
 
@@ -263,6 +289,7 @@ class GSDReader:
         solvent_names(solvent, keep_solvent, "gelnet.io.open")  # validate early
         if isinstance(source, (str, os.PathLike)):
             self.path = os.fspath(source)
+            _check_header(self.path)
             try:
                 self._traj = hoomd.open(self.path, mode="r")
             except (RuntimeError, ValueError, OSError) as exc:
@@ -294,6 +321,7 @@ class GSDReader:
         n = len(self._traj)
         if not -n <= index < n:
             raise IndexError(f"frame {index} is outside the {n} frames of {self.path!r}")
+        self._check_counts(index % n)
         try:
             return self._traj[index]
         except (RuntimeError, ValueError, OSError, TypeError, KeyError, IndexError, UnicodeError) as exc:
@@ -308,6 +336,35 @@ class GSDReader:
                 f"Frame {index} of GSD file {self.path!r} could not be read: a chunk claims more rows than fit in "
                 f"memory (a garbled index). The file is corrupt; restore it or re-write it."
             ) from None
+
+    _COUNTS = ("particles/N", "bonds/N", "angles/N", "dihedrals/N", "impropers/N", "constraints/N", "pairs/N")
+
+    def _check_counts(self, index: int) -> None:
+        """CorruptFileError when a garbled ``*/N`` claims more elements than the file can hold.
+
+        gsd.hoomd allocates and fills defaults of N rows for every chunk a frame lacks, so a flipped bit in N
+        (2**32 + 12 particles) would exhaust memory before any check could run. Real files store at least
+        the positions (4 bytes per particle and coordinate), so N <= file size / 4."""
+        f = self._traj.file
+        try:
+            size = os.path.getsize(self.path) if self.path else None
+        except OSError:
+            size = None
+        if size is None:
+            return
+        for name in self._COUNTS:
+            src = index if f.chunk_exists(frame=index, name=name) else 0
+            if not f.chunk_exists(frame=src, name=name):
+                continue
+            try:
+                value = np.asarray(f.read_chunk(frame=src, name=name)).ravel()
+            except (RuntimeError, ValueError, OSError, MemoryError) as exc:
+                raise CorruptFileError(f"GSD file {self.path!r}: {name} of frame {index} is unreadable ({exc}).") from None
+            if value.size != 1 or value.dtype.kind not in "iu" or int(value[0]) > size // 4:
+                raise CorruptFileError(
+                    f"Frame {index} of GSD file {self.path!r} claims {name} = {value[:2].tolist()}, more than a "
+                    f"{size}-byte file can hold: the file is corrupt (garbled counts). Restore it or re-write it."
+                )
 
     def _n(self, index: int) -> int:
         f = self._traj.file

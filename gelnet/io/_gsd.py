@@ -21,6 +21,32 @@ STRAIN_KEYS = ("gelnet/strain", "strain", "shear_strain", "gamma")
 TIME_KEYS = ("gelnet/time", "time")
 
 
+def _check_header(path: str) -> None:
+    """CorruptFileError when the GSD header places its index or name list beyond the end of the file.
+
+    gsd's C layer trusts these counts: a flipped bit there makes it allocate (and touch) tens of GB, or crash,
+    before any Python error can be raised. A valid file (gsd file layer 2.x) holds its whole allocated index
+    (32 bytes an entry) and name list (64 bytes an entry)."""
+    import struct
+
+    try:
+        size = os.path.getsize(path)
+        with open(path, "rb") as fh:
+            head = fh.read(256)
+    except OSError:
+        return  # gsd's own open reports it
+    if len(head) < 256 or head[:8] != GSD_MAGIC:
+        return  # gsd's own open refuses it cleanly
+    _, index_at, index_n, names_at, names_n = struct.unpack_from("<5Q", head, 0)
+    (version,) = struct.unpack_from("<I", head, 44)
+    entry = 64 if version >> 16 >= 2 else 0
+    if index_at + 32 * index_n > size or (entry and names_at + entry * names_n > size):
+        raise CorruptFileError(
+            f"The GSD header of {path!r} places its index or name list beyond the end of the {size}-byte file: the "
+            f"file is truncated or corrupt. Restore it, or re-write it."
+        )
+
+
 def _sniff_gsd(head: bytes) -> bool:
     return head[:8] == GSD_MAGIC
 
@@ -36,11 +62,24 @@ def _log_value(log: dict, key: str | None, candidates, what: str, func: str):
                 f"The '{what}_key' parameter of {func} names the log quantity {key!r}, which this GSD frame does not "
                 f"have. Logged quantities: {sorted(log) or 'none'}."
             )
-        return float(np.asarray(log[key]).ravel()[0])
+        return _number(log[key], key, what)
     for k in candidates:
         if k in log and np.size(log[k]) == 1:
-            return float(np.asarray(log[k]).ravel()[0])
+            return _number(log[k], k, what)
     return None
+
+
+def _number(value, key: str, what: str) -> float:
+    arr = np.asarray(value).ravel()
+    try:
+        if arr.dtype.kind not in "iufb" or arr.size == 0:
+            raise ValueError
+        return float(arr[0])
+    except (ValueError, TypeError):
+        raise CorruptFileError(
+            f"The GSD log quantity {key!r} ({what}) holds {arr[:3].tolist()!r} of dtype {arr.dtype}, not a number: the "
+            f"file is corrupt, or pass {what}_key= naming the right quantity."
+        ) from None
 
 
 def _keep_mask(types, typeid, solvent: frozenset) -> np.ndarray:
@@ -170,7 +209,9 @@ def frame_from_gsd(
         radii = np.asarray(p.diameter, dtype=np.float64).reshape(n)[keep] / 2.0
     images = None if p.image is None else np.asarray(p.image, dtype=np.int64).reshape(n, 3)[keep]
     vel = None if p.velocity is None else np.asarray(p.velocity, dtype=np.float64).reshape(n, 3)[keep]
-    step = int(c.step) if c.step is not None else 0
+    if c.step is not None and np.size(c.step) != 1:
+        raise CorruptFileError(f"GSD frame has a configuration/step chunk of {np.size(c.step)} values: the file is corrupt.")
+    step = int(np.asarray(c.step).ravel()[0]) if c.step is not None else 0
     strain = _log_value(log, strain_key, STRAIN_KEYS, "strain", func)
     time = _log_value(log, time_key, TIME_KEYS, "time", func)
     if dt is not None:
@@ -248,6 +289,7 @@ class GSDReader:
         solvent_names(solvent, keep_solvent, "gelnet.io.open")  # validate early
         if isinstance(source, (str, os.PathLike)):
             self.path = os.fspath(source)
+            _check_header(self.path)
             try:
                 self._traj = hoomd.open(self.path, mode="r")
             except (RuntimeError, ValueError, OSError) as exc:
@@ -276,17 +318,53 @@ class GSDReader:
         return bool(f.chunk_exists(frame=index, name=name) or f.chunk_exists(frame=0, name=name))
 
     def _read_gsd(self, index: int):
+        n = len(self._traj)
+        if not -n <= index < n:
+            raise IndexError(f"frame {index} is outside the {n} frames of {self.path!r}")
+        self._check_counts(index % n)
         try:
             return self._traj[index]
-        except IndexError:
-            raise
-        except (RuntimeError, ValueError, OSError) as exc:
-            raise CorruptFileError(f"Frame {index} of GSD file {self.path!r} could not be read: {exc}.") from exc
+        except (RuntimeError, ValueError, OSError, TypeError, KeyError, IndexError, UnicodeError) as exc:
+            # gsd's reader trips over garbled chunks in many ways (sizes that are not integers, names it
+            # cannot decode, chunks shorter than N): all mean the file is corrupt
+            raise CorruptFileError(
+                f"Frame {index} of GSD file {self.path!r} could not be read ({type(exc).__name__}: "
+                f"{' '.join(str(exc).split())}): the file is corrupt. Restore it or re-write it."
+            ) from exc
         except MemoryError:  # a garbled index entry claims a chunk of billions of rows
             raise CorruptFileError(
                 f"Frame {index} of GSD file {self.path!r} could not be read: a chunk claims more rows than fit in "
                 f"memory (a garbled index). The file is corrupt; restore it or re-write it."
             ) from None
+
+    _COUNTS = ("particles/N", "bonds/N", "angles/N", "dihedrals/N", "impropers/N", "constraints/N", "pairs/N")
+
+    def _check_counts(self, index: int) -> None:
+        """CorruptFileError when a garbled ``*/N`` claims more elements than the file can hold.
+
+        gsd.hoomd allocates and fills defaults of N rows for every chunk a frame lacks, so a flipped bit in N
+        (2**32 + 12 particles) would exhaust memory before any check could run. Real files store at least
+        the positions (4 bytes per particle and coordinate), so N <= file size / 4."""
+        f = self._traj.file
+        try:
+            size = os.path.getsize(self.path) if self.path else None
+        except OSError:
+            size = None
+        if size is None:
+            return
+        for name in self._COUNTS:
+            src = index if f.chunk_exists(frame=index, name=name) else 0
+            if not f.chunk_exists(frame=src, name=name):
+                continue
+            try:
+                value = np.asarray(f.read_chunk(frame=src, name=name)).ravel()
+            except (RuntimeError, ValueError, OSError, MemoryError) as exc:
+                raise CorruptFileError(f"GSD file {self.path!r}: {name} of frame {index} is unreadable ({exc}).") from None
+            if value.size != 1 or value.dtype.kind not in "iu" or int(value[0]) > size // 4:
+                raise CorruptFileError(
+                    f"Frame {index} of GSD file {self.path!r} claims {name} = {value[:2].tolist()}, more than a "
+                    f"{size}-byte file can hold: the file is corrupt (garbled counts). Restore it or re-write it."
+                )
 
     def _n(self, index: int) -> int:
         f = self._traj.file
@@ -309,21 +387,10 @@ class GSDReader:
         g = self._read_gsd(index)
         index = index % max(len(self), 1)
         # gsd fills absent chunks with defaults (or frame 0's data); look at the file to know what is really there
-        where = {name: self._stored(index, f"particles/{name}") for name in
-                 ("position", "typeid", "diameter", "image", "velocity")}
+        # (positions and type ids absent from a frame are gsd's defaults, zeros, as gsd.hoomd writes them: gsd
+        # omits a chunk equal to its default; only radii are never taken from a default)
+        where = {name: self._stored(index, f"particles/{name}") for name in ("diameter", "image", "velocity")}
         n, n0 = self._n(index), self._n(0)
-        if where["position"] in ("default", "absent") and n:
-            raise CorruptFileError(
-                f"Frame {index} of GSD file {self.path!r} has {n} particles but no positions of its own"
-                + (f" (frame 0 has {n0} particles, so gsd would report zeros)" if where["position"] == "default" else "")
-                + ": the file is incomplete. Re-write it with positions in every frame."
-            )
-        if where["typeid"] == "default" and len(g.particles.types or ()) > 1:
-            raise CorruptFileError(
-                f"Frame {index} of GSD file {self.path!r} has {n} particles (frame 0: {n0}) and no typeid of its own, "
-                f"so gsd would give every particle type {g.particles.types[0]!r}: the types are not stored. Re-write "
-                f"the file with particles/typeid in every frame whose particle count changes."
-            )
         if where["diameter"] == "default" and self._options["radius"] is None:
             raise InvalidInputError(
                 f"Frame {index} of GSD file {self.path!r} has {n} particles (frame 0: {n0}) and no diameters of its own; "

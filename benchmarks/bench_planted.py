@@ -43,6 +43,8 @@ FAMILIES = {
     "gel, bimodal, small blobs 30-50": dict(kind="gel", bimodal=True, sizes=(30, 50), n_blobs=10),
 }
 HEADLINE = [f for f in FAMILIES if "small" not in f]
+#: The paper preset (~10x the cost) runs on these only.
+PAPER_FAMILIES = ["fcc, monomodal", "rcp, bimodal", "gel (demo cut), bimodal"]
 
 PRESETS = {
     "fast": dict(preset="fast"),
@@ -64,9 +66,12 @@ TRADE = {
     "criterion bic-k (paper's text)": dict(criterion="bic-k"),
     "criterion icl": dict(criterion="icl"),
     "k_max 20": dict(k_max=20),
-    "icl, umap_neighbors 60": dict(criterion="icl", umap_neighbors=60),
+    "merge (resolution 0.5)": dict(merge=True),
+    "merge, resolution 1": dict(merge=True, merge_resolution=1.0),
+    "umap_neighbors 60 + merge (= calibrated)": dict(umap_neighbors=60, merge=True),
+    "umap_neighbors 120 + merge": dict(umap_neighbors=120, merge=True),
 }
-TRADE_FAMILIES = ["fcc, monomodal", "rcp, bimodal", "gel (demo cut), bimodal"]
+TRADE_FAMILIES = ["fcc, monomodal", "rcp, bimodal"]
 
 
 def _ari(a, b):
@@ -115,14 +120,33 @@ def bench_presets(seeds, families=None, presets=None):
     for fam in families or FAMILIES:
         g, net = _planted(fam)
         ref = clusters(net, seed=0, method="leiden").labels
+        print(f"  {fam}: N = {net.n_particles}, modularity of the planted partition {_q(net, g.labels):.3f}, of "
+              f"Leiden's {_q(net, ref):.3f} (k = {ref.max() + 1})", file=sys.stderr, flush=True)
+        QS.append((fam, net.n_particles, _q(net, g.labels), _q(net, ref), int(ref.max() + 1)))
         for name in presets or PRESETS:
             opts = PRESETS[name]
+            if opts.get("preset") == "paper" and fam not in PAPER_FAMILIES:
+                continue
             s = seeds[:1] if opts.get("preset") == "paper" else seeds  # the paper preset costs ~10x
             rows.append((name, f"{fam} (N = {net.n_particles})", _row(g, net, _runs(net, opts, s), ref)))
             print(f"  done {fam} / {name}", file=sys.stderr, flush=True)
     _print_rows(f"Presets on planted gels (8 blobs unless noted; seeds {list(seeds)}; 'paper' one seed)", rows,
                 "preset")
+    print("\n| family | N | modularity of the planted partition | of Leiden's (resolution 1) | Leiden's k |")
+    print("|---|---|---|---|---|")
+    for fam, n, qp, ql, kl in QS:
+        print(f"| {fam} | {n} | {qp:.3f} | {ql:.3f} | {kl} |")
     return rows
+
+
+QS = []
+
+
+def _q(net, labels):
+    import networkx as nx
+
+    g = nx.Graph(list(zip(net.i.tolist(), net.j.tolist())))
+    return float(nx.community.modularity(g, [set(np.flatnonzero(labels == c).tolist()) for c in np.unique(labels)]))
 
 
 def bench_trade(seeds, families=None):

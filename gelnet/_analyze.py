@@ -342,7 +342,7 @@ class _Stages:
 
 
 #: The clustering preset of :func:`analyze` when ``cluster_options`` names none (docs/clusters.md, "Calibration").
-ANALYZE_PRESET = "paper"
+ANALYZE_PRESET = "calibrated"
 
 
 def _cluster_labels(net, cache, digest, seed, cluster_options, progress, delta):
@@ -538,7 +538,10 @@ def analyze(
         "dask": exact EBC split by sources over dask workers
         (:func:`distributed_edge_betweenness`, ``ebc_chunks`` tasks).
     cluster_options : dict, optional
-        Keyword options of :func:`gelnet.topology.clusters` (e.g. ``{"preset": "fast"}``).
+        Keyword options of :func:`gelnet.topology.clusters` (e.g. ``{"preset": "fast"}``,
+        ``{"n_seeds": 5}`` for a consensus with ``bridge_confidence``). Without a
+        ``preset`` the "calibrated" one is used (``ANALYZE_PRESET``; it won on the
+        planted-gel benchmark, docs/clusters.md), not :func:`clusters`' own "paper".
     d2min_cutoff : float, optional
         Neighbour cutoff of D²min (centre distance). Default 2.5 small-particle diameters
         (5 × the median radius).

@@ -255,8 +255,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--quench", action="store_true",
                    help="energy-minimise the frame first (athermal modulus of a thermal simulation frame)")
     p.add_argument("--cluster-preset", default=None, choices=("paper", "fast", "calibrated"),
-                   help="clustering settings for the bridges class (default: gelnet._analyze.ANALYZE_PRESET, "
-                        "see docs/clusters.md)")
+                   help="clustering settings for the bridges class (default: calibrated, which won on the "
+                        "planted-gel benchmark; see docs/clusters.md)")
     p.add_argument("--cluster-seeds", type=int, default=None,
                    help="run the clustering with this many seeds: consensus partition and a bridge_confidence column")
     p.add_argument("--cluster-method", default=None, choices=("gmm", "leiden", "louvain"),

@@ -7,7 +7,8 @@ import pytest
 
 from analysis_data import analyzed_dir
 from gelnet.cli import main
-from gelnet.report import plot_composition, plot_ebc_ccdf, plot_fabric, plot_moduli, plot_overlaps, plot_yielding, render
+from gelnet.report import (plot_clusters, plot_composition, plot_ebc_ccdf, plot_fabric, plot_moduli, plot_overlaps,
+                           plot_yielding, render)
 
 
 @pytest.fixture(scope="module")
@@ -26,7 +27,7 @@ def report(dirs, tmp_path_factory):
 def test_every_figure_drawn_with_content(report):
     res, out = report
     assert set(res.figures) == {"fig1e_overlaps", "fig1f_ebc_ccdf", "fig2_composition", "fig3_moduli",
-                                "fig4_yielding", "figS1_fabric"}
+                                "fig4_yielding", "figS1_fabric", "clusters_bic"}
     assert res.missing == {}
     for name, path in res.figures.items():
         img = matplotlib.image.imread(path)
@@ -131,12 +132,34 @@ def test_missing_data_reported_not_faked(tmp_path):
     a.write(tmp_path / "run")
     res = render(tmp_path / "run", tmp_path / "rep")
     assert set(res.figures) == {"fig1e_overlaps", "fig1f_ebc_ccdf", "fig2_composition"}
-    assert set(res.missing) == {"moduli", "yielding", "fabric"}
+    assert set(res.missing) == {"moduli", "yielding", "fabric", "clusters"}
     assert "modulus_by_class" in res.missing["moduli"]
 
 
 def test_cli_report(dirs, tmp_path, capsys):
     assert main(["report", str(dirs[0]), str(dirs[1]), "--out", str(tmp_path / "r"), "--quiet"]) == 0
     assert (tmp_path / "r" / "index.html").is_file()
-    assert len(list((tmp_path / "r").glob("*.png"))) == 6
+    assert len(list((tmp_path / "r").glob("*.png"))) == 7
     assert capsys.readouterr().err == ""
+
+
+def test_clusters_figure_shows_the_bic_curve_preset_and_seed_agreement(tmp_path):
+    import gelnet
+
+    from analysis_data import FAST_CLUSTERS, small_gel
+
+    a = gelnet.analyze(small_gel(150, 4), classes=("bridges",), mechanics=False, cache=False, seed=3,
+                       cluster_options=dict(FAST_CLUSTERS, n_seeds=2))
+    c = a.to_dict()["clusters"]
+    assert c["preset"] == "fast" and c["method"] == "gmm" and c["n_seeds"] == 2
+    assert 0.0 <= c["seed_agreement"] <= 1.0 + 1e-12
+    conf = a.bond_table["bridge_confidence"]
+    assert conf.between(0, 1).all()  # one LCC here: every bond has a confidence
+    fig = plot_clusters(a)
+    d = fig.data
+    bic = d[d["quantity"] == "bic"]
+    assert list(bic["k"]) == [int(k) for k, _ in c["bic"]] and bic["chosen"].sum() == 1
+    assert int(bic.loc[bic["chosen"], "k"].iloc[0]) == c["k_bic"]
+    bc = d[d["quantity"] == "bridge_confidence"]
+    assert len(bc) == int((a.bond_table["bridge"] != "none").sum())
+    assert "ARI between seeds" in fig.figure.axes[0].get_title()

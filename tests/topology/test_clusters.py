@@ -508,3 +508,16 @@ def test_merge_clusters_joins_the_pieces_of_a_blob_not_the_blobs(rng):
     lab[:5] = -1
     out = merge_clusters(net, lab, resolution=50.0)
     assert (out[:5] == -1).all() and out.max() + 1 >= 3
+
+
+def test_calibrated_preset_recovers_a_planted_rcp_tree(seed):
+    """The calibrated preset on a planted family outside the benchmark's table (rcp blobs of 50-80 in a tree)."""
+    from gelnet.topology import planted_gel, score_partition
+
+    g = planted_gel("rcp", n_blobs=5, sizes=(50, 80), topology="tree", seed=seed)
+    net = g.network()
+    res = clusters(net, seed=seed, preset="calibrated")
+    s = score_partition(g, res, net)
+    assert s["ari"] >= 0.9, s
+    assert s["spurious_per_1000"] <= 25.0, s
+    assert res.params["merge"] and res.params["umap_neighbors"] == 60

@@ -407,8 +407,17 @@ def planted_gel(
         return None
 
     placed = {0: (blobs[0][0] - blobs[0][0].mean(0), blobs[0][1])}
-    for partner, b in pairs:
+    for t, (partner, b) in enumerate(pairs):
         Q = place(b, partner)
+        for _ in range(10 if topology == "tree" else 0):
+            if Q is not None:
+                break
+            # a tree's parent can be boxed in by its other children: attach to another placed blob instead
+            m = n_of.pop(tuple(sorted((partner, b))))
+            partner = int(rng.integers(0, b))
+            n_of[tuple(sorted((partner, b)))] = m
+            pairs[t] = (partner, b)
+            Q = place(b, partner)
         if Q is None:
             raise NotConvergedError(f"{func} could not place blob {b}; try another seed or a lower packing.")
         placed[b] = (Q, blobs[b][1])

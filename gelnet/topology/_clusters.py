@@ -1033,7 +1033,7 @@ def modularity_communities(network: ContactNetwork, *, method: str = "leiden", r
     >>> i, j = np.array(nx.barbell_graph(10, 0).edges()).T
     >>> net = gelnet.topology.ContactNetwork.from_edges(i, j)
     >>> lab = gelnet.topology.modularity_communities(net, method="louvain", seed=0)
-    >>> len(set(lab[:10].tolist())), len(set(lab[10:].tolist())), lab[0] != lab[10]
+    >>> len(set(lab[:10].tolist())), len(set(lab[10:].tolist())), bool(lab[0] != lab[10])
     (1, 1, True)
     """
     func = "modularity_communities"
@@ -1187,7 +1187,7 @@ def partition_agreement(reference, other) -> np.ndarray:
     --------
     >>> import numpy as np
     >>> partition_agreement(np.array([0, 0, 1, 1]), np.array([0, 0, 0, 1])).tolist()
-    [0.6666666666666666, 0.6666666666666666, 0.3333333333333333, 0.5]
+    [0.6666666666666666, 0.6666666666666666, 0.25, 0.5]
     """
     from scipy.sparse import coo_matrix
 

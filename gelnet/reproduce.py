@@ -101,7 +101,9 @@ def reproduce(out, *, scale: str = "reduced", systems=("small", "bimodal", "larg
     engine : str
         Simulation engine (:func:`gelnet.sim.run`).
     cluster_options : dict, optional
-        Options of :func:`gelnet.topology.clusters` for the analyses.
+        Options of :func:`gelnet.topology.clusters` for the analyses. Default ``{"preset": "paper"}``: the
+        paper's findings are checked with the paper's method (the authors' settings), not with gelnet's
+        calibrated default (docs/clusters.md), and the table says which preset made the bridges.
     scene_overrides : dict, optional
         ``Scene.replace`` changes applied to every scene (e.g. ``{"system.L": 14.0}`` for a tiny test run).
     progress : bool
@@ -118,6 +120,7 @@ def reproduce(out, *, scale: str = "reduced", systems=("small", "bimodal", "larg
     from .report import findings
 
     check_choice(scale, "scale", "reproduce", ("reduced", "full"))
+    cluster_options = {"preset": "paper"} if cluster_options is None else dict(cluster_options)
     bad = [s for s in systems if s not in SYSTEMS]
     if bad:
         raise InvalidInputError(f"Unknown system {bad[0]!r} for reproduce; known: {', '.join(SYSTEMS)}.")
@@ -130,7 +133,7 @@ def reproduce(out, *, scale: str = "reduced", systems=("small", "bimodal", "larg
     say(f"reproduce: {len(scenes)} simulations, about {total / 60:.0f} min of embedded-engine time on 2 cores "
         f"({parts})")
     analyses: dict[str, list[Path]] = {s: [] for s in systems}
-    record = {"scale": scale, "engine": engine, "systems": {}}
+    record = {"scale": scale, "engine": engine, "cluster_options": cluster_options, "systems": {}}
     for (system, seed), scene in scenes.items():
         run_dir = out / system / f"sim-{seed}"
         say(f"reproduce: {system}, simulation seed {seed} -> {run_dir}")

@@ -48,6 +48,7 @@ def test_only_present_columns():
     assert list(table_masks(t)) == ["all", "high_ebc", "other"]
 
 
+@pytest.mark.filterwarnings("ignore::gelnet.errors.ForceBalanceWarning")  # a grown gel, not a minimum: masks only
 def test_one_meaning_of_other_everywhere(rng):
     # a small gel, its bond table, and the three consumers of class masks
     from analysis_data import small_gel

@@ -399,8 +399,9 @@ def shear_modulus(
     ForceBalanceWarning
         When the frame is far from force balance: the largest net force exceeds
         ``FORCE_BALANCE_TOL`` (1e-4) times the bonds' force scale (median contact stiffness
-        U''(h=0) times the median radius), or G < -1e-4 G_A (impossible at a stable minimum). A thermal or perturbed
-        frame must be minimised first.
+        U''(h=0) times the median radius). A thermal or perturbed frame must be minimised first.
+        (A negative G alone does not warn: G = G_A - G_NA leaves out the stress term, so a
+        prestressed network at a stable minimum can have G < 0 with ``G_full`` > 0.)
     GelnetWarning
         When the true residual stays above ``max(1e3 tol, 1e-6)``: Xi has weight on
         (near-)zero modes of H, which happens away from force balance or at a saddle.
@@ -499,7 +500,9 @@ def shear_modulus(
     f_ref = float(np.median(stiff)) * float(np.median(frame.radii)) if stiff.size else 0.0
     imbalance = max_force / f_ref if f_ref > 0 else 0.0
     G_total = float(born_b.sum() - g_na_b.sum())
-    if imbalance > FORCE_BALANCE_TOL or G_total < -1e-4 * abs(float(born_b.sum())):
+    # force balance only: a negative G = G_A - G_NA alone is no sign of it (G leaves out the stress term, so a
+    # prestressed network at a stable minimum can have G < 0 and G_full > 0)
+    if imbalance > FORCE_BALANCE_TOL:
         warnings.warn(
             f"shear_modulus: the frame is far from force balance (max net force {max_force:.3g} = {imbalance:.2g} x "
             f"the bonds' force scale {f_ref:.3g}; G = {G_total:.4g}{', negative' if G_total < 0 else ''}), so G is "

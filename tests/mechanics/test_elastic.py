@@ -27,6 +27,7 @@ def _small(rng, n, radii, box):
             return f, net
 
 
+@pytest.mark.filterwarnings("ignore::gelnet.errors.ForceBalanceWarning")  # random frames, not minima, on purpose
 @pytest.mark.parametrize("n", [2, 3])
 @pytest.mark.parametrize("kappa", [60.0, 100.0])
 def test_hessian_and_xi_match_finite_differences(n, kappa, rng):

@@ -556,7 +556,7 @@ def _findings_html(table, runs) -> str:
         cells = []
         for r in runs:
             row = g[g["system"] == r.label]
-            if not len(row) or row.iloc[0]["verdict"] == "n/a":
+            if not len(row) or row.iloc[0]["verdict"] == "no data":
                 cells.append("<td>n/a</td>")
                 continue
             row = row.iloc[0]

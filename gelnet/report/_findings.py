@@ -5,7 +5,7 @@ quantity gelnet measures for it from an analysis (bond table, modulus split, yie
 paper's value and the rule that turns gelnet's mean over seeds into a verdict. :func:`findings`
 evaluates every finding on one or more analyses of each system (several simulation or clustering
 seeds) and returns a tidy table: mean, spread (standard deviation over the analyses), n and verdict
-("agrees", "differs", or "n/a" when the analysis lacks what the finding needs, with the reason).
+("agrees", "differs", or "no data" when the analysis lacks what the finding needs, with the reason).
 docs/reproduction.md discusses each verdict and its cause.
 """
 
@@ -324,7 +324,7 @@ def findings(systems) -> "pandas.DataFrame":
     pandas.DataFrame
         One row per (system, finding): ``system``, ``key``, ``statement``, ``where``, ``paper``,
         ``mean``, ``std`` (over the analyses; 0 for one), ``min``, ``max``, ``n`` (analyses with a
-        value), ``rule`` and ``verdict`` ("agrees", "differs", "shown" for comparison rows, or "n/a" when no
+        value), ``rule`` and ``verdict`` ("agrees", "differs", "shown" for comparison rows, or "no data" when no
         analysis has the data).
     """
     import pandas as pd
@@ -343,7 +343,7 @@ def findings(systems) -> "pandas.DataFrame":
             v = v[np.isfinite(v)]
             mean = float(v.mean()) if len(v) else float("nan")
             if not len(v):
-                verdict = "n/a"
+                verdict = "no data"
             elif f.check is None:
                 verdict = "shown"
             else:

@@ -74,8 +74,8 @@ def test_table_mean_spread_and_verdicts(rng):
     assert row["verdict"] == ("agrees" if 0.5 <= row["mean"] <= 0.7 else "differs")
     m = df[df["system"] == "mono"].set_index("key")
     # no large particles and no yielding tables: those rows are n/a, not zero
-    assert m.loc["large_share_all", "verdict"] == "n/a" and m.loc["broken_other", "verdict"] == "n/a"
-    assert m.loc["large_share_tetrahedra", "verdict"] == "n/a"
+    assert m.loc["large_share_all", "verdict"] == "no data" and m.loc["broken_other", "verdict"] == "no data"
+    assert m.loc["large_share_tetrahedra", "verdict"] == "no data"
     assert df[(df["system"] == "bimodal") & (df["key"] == "GA_sb_over_tet_SS")]["verdict"].item() == "shown"
 
 

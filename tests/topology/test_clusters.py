@@ -293,7 +293,9 @@ _E2E = dict(walks_per_node=20, walk_length=80, dimensions=128, epochs=3, umap_ep
 def test_pipeline_recovers_planted_clusters(rng, seed):
     sizes = [int(s) for s in rng.integers(50, 101, 3)]
     net, truth = planted_network(rng, sizes, [(0, 1, 1), (1, 2, 3)], extra_component=6, isolated=2)
-    res = clusters(net, seed=seed, **_E2E)
+    # the calibrated preset (gelnet analyze's default): the paper preset's UMAP n_neighbors = 12 over-splits these
+    # blobs for some seeds (ARI 0.79 seen), as docs/clusters.md measures on the planted gels
+    res = clusters(net, seed=seed, preset="calibrated")
     lcc = truth >= 0
     assert (res.labels[~lcc] == -1).all() and (res.labels[lcc] >= 0).all()
     np.testing.assert_array_equal(res.nodes, np.flatnonzero(lcc))

@@ -285,9 +285,6 @@ def test_random_labels_end_connected_and_idempotent(rng):
 # ----------------------------------------------------------------------------- pipeline
 
 _CHEAP = dict(walks_per_node=10, walk_length=40, dimensions=64, epochs=1, umap_epochs=100, n_init=2)
-# the paper's walks and dimensions with fewer word2vec/UMAP epochs: the BIC margin between the planted k and k + 1
-# is ~100-160 here, against ~10-60 with the "fast" walks (which over-split ~1 seed in 6 on these graphs)
-_E2E = dict(walks_per_node=20, walk_length=80, dimensions=128, epochs=3, umap_epochs=200, n_init=2)
 
 
 def test_pipeline_recovers_planted_clusters(rng, seed):

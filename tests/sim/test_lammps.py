@@ -196,7 +196,10 @@ def test_forces_match_the_embedded_law_on_random_tilted_configurations(fidelity,
         # the embedded engine's own kernels on the same configuration (the engine-vs-LAMMPS comparison)
         fe, we = embedded_pair_forces_on(sc, st, pos, typ, box, vel=vel)
         assert np.abs(fe - fr).max() <= 1e-10 * scale and np.abs(we - wr).max() <= 1e-10 * np.abs(wr).max()
-        for contact, tol in (("table", 1e-7), ("lepton", 1e-10)):
+        # "table": LAMMPS interpolates the contact table linearly in r^2, an approximation of the exact law whose
+        # error on the overlap branch grows as dr^2 / r (contact_table_text); one seed reached 1.4e-7 of the
+        # largest force (2026-12-17), so 3e-7. "lepton" (the exact expression) checks the translation itself.
+        for contact, tol in (("table", 3e-7), ("lepton", 1e-10)):
             if contact == "table" and st.name == "equilibrate":
                 continue  # the same contact table as "gelate"; saves a table read
             f, w = pair_forces_on(sc, st, pos, typ, box, vel=vel, contact=contact)

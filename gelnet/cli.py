@@ -386,14 +386,10 @@ def _one_line(exc) -> str:
 
 
 def _interrupted(exc) -> bool:
-    """Whether ``exc`` is, or was caused by, a KeyboardInterrupt (numba wraps one in a SystemError)."""
-    seen = set()
-    while exc is not None and id(exc) not in seen:
-        if isinstance(exc, KeyboardInterrupt):
-            return True
-        seen.add(id(exc))
-        exc = exc.__cause__ or exc.__context__
-    return False
+    """Whether ``exc`` is, or was caused by, a KeyboardInterrupt (:func:`gelnet.errors.is_interrupt`)."""
+    from .errors import is_interrupt
+
+    return is_interrupt(exc)
 
 
 if __name__ == "__main__":  # pragma: no cover

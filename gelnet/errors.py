@@ -9,6 +9,7 @@ builtin exception a user would catch anyway (``ValueError`` for bad values,
 from __future__ import annotations
 
 __all__ = [
+    "is_interrupt",
     "GelnetError",
     "InvalidInputError",
     "BoxTooSmallError",
@@ -91,3 +92,14 @@ class CacheWarning(GelnetWarning):
 
 class ForceBalanceWarning(GelnetWarning):
     """A frame is far from force balance, so a modulus computed on it as it is is not the athermal modulus."""
+
+
+def is_interrupt(exc) -> bool:
+    """Whether ``exc`` is, or was caused by, a KeyboardInterrupt (numba wraps one in a SystemError)."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False

@@ -107,14 +107,10 @@ def main_simulate(argv: list[str] | None = None) -> int:
 
 
 def _interrupted(exc) -> bool:
-    """Whether ``exc`` is, or was caused by, a KeyboardInterrupt."""
-    seen = set()
-    while exc is not None and id(exc) not in seen:
-        if isinstance(exc, KeyboardInterrupt):
-            return True
-        seen.add(id(exc))
-        exc = exc.__cause__ or exc.__context__
-    return False
+    """Whether ``exc`` is, or was caused by, a KeyboardInterrupt (:func:`gelnet.errors.is_interrupt`)."""
+    from ..errors import is_interrupt
+
+    return is_interrupt(exc)
 
 
 def _summary(result):

@@ -306,6 +306,7 @@ def _dpd_fluid(**protocol):
     })
 
 
+@pytest.mark.slow  # CI time (issue 13 added the HOOMD suites): kept under -m slow
 @needs_lammps
 def test_dpd_fluid_holds_kT_and_conserves_momentum(tmp_path):
     sc = _dpd_fluid()
@@ -319,6 +320,7 @@ def test_dpd_fluid_holds_kT_and_conserves_momentum(tmp_path):
     assert np.abs(P - P[0]).max() < 1e-9 * thermal
 
 
+@pytest.mark.slow  # CI time (issue 13 added the HOOMD suites): kept under -m slow
 @needs_lammps
 def test_sheared_dpd_fluid_has_positive_stress_and_flips(tmp_path):
     sc = _dpd_fluid(equilibrate=0.5, gelate=0.2, shear={"strain": 1.2, "rate": 1.5})
@@ -398,6 +400,7 @@ def test_resume_after_a_kill(tmp_path):
     assert 0.5 < Tb / Ta < 2.0
 
 
+@pytest.mark.slow  # CI time (issue 13 added the HOOMD suites): kept under -m slow
 @needs_lammps
 def test_two_mpi_ranks(tmp_path):
     from gelnet.sim._lammps import mpiexec, run_lammps

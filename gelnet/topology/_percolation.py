@@ -41,17 +41,26 @@ def percolation_dimension(network: ContactNetwork) -> int:
     >>> percolation_dimension(net)
     1
     """
+    return _percolation(network)[0]
+
+
+def _percolation(network: ContactNetwork) -> tuple[int, float]:
+    """(percolation dimension, largest-cluster fraction) from one connected-components pass."""
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import breadth_first_order, connected_components
 
     n = network.n_particles
     i, j, vec = network.i, network.j, network.vectors
-    if len(i) == 0 or network.frame is None:
-        return 0
+    if len(i) == 0:
+        return 0, (1.0 / n if n else 0.0)
     A = coo_matrix((np.ones(len(i)), (i, j)), shape=(n, n)).tocsr()
     A = A + A.T
     _, lab = connected_components(A, directed=False)
-    big = int(np.argmax(np.bincount(lab)))
+    sizes = np.bincount(lab)
+    big = int(np.argmax(sizes))
+    fraction = float(sizes[big]) / n
+    if network.frame is None:
+        return 0, fraction
     root = int(np.flatnonzero(lab == big)[0])
     order, pred = breadth_first_order(A, root, directed=False, return_predecessors=True)
     # the tree bond of each reached node p: (pred[p], p) is stored as (i, j) or as (j, i)
@@ -75,7 +84,7 @@ def percolation_dimension(network: ContactNetwork) -> int:
     mism = (u[j[inb]] - u[i[inb]] - vec[inb]) @ network.frame.box.inverse.T
     nvec = np.rint(mism)
     nvec = nvec[np.any(nvec != 0, axis=1)]
-    return int(np.linalg.matrix_rank(nvec)) if len(nvec) else 0
+    return (int(np.linalg.matrix_rank(nvec)) if len(nvec) else 0), fraction
 
 
 @dataclass(frozen=True, eq=False)
@@ -159,9 +168,8 @@ def percolation_time(trajectory, *, delta: float = 0.05, origin: float | None = 
         for k in tqdm(idx, desc=func, disable=not progress, unit="frame"):
             f = src[int(k)]
             net = contact_network(f, delta=delta)
-            sizes = np.bincount(_components(net)) if net.n_particles else np.array([0])
-            rows.append({"frame": int(k), "time": float(f.time), "dimension": percolation_dimension(net),
-                         "largest_fraction": float(sizes.max()) / max(net.n_particles, 1),
+            dim, largest = _percolation(net)
+            rows.append({"frame": int(k), "time": float(f.time), "dimension": dim, "largest_fraction": largest,
                          "mean_coordination": 2.0 * net.n_bonds / max(net.n_particles, 1)})
     finally:
         if src is not trajectory:  # close only what was opened here
@@ -178,11 +186,3 @@ def percolation_time(trajectory, *, delta: float = 0.05, origin: float | None = 
         stable = float("nan")
     return Percolation(first, stable, t0, table)
 
-
-def _components(net: ContactNetwork) -> np.ndarray:
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
-    n = net.n_particles
-    A = coo_matrix((np.ones(net.n_bonds), (net.i, net.j)), shape=(n, n))
-    return connected_components(A, directed=False)[1]

@@ -71,6 +71,9 @@ def stages(scene: Scene) -> list[Stage]:
     if p.shear is not None:
         kappa = p.shear.kappa if p.shear.kappa is not None else kappa
         rate = scene.shear_rate
+        if p.shear.relax > 0:
+            # the gel re-equilibrates at the shear's kappa before the flow starts (issue 14)
+            out.append(Stage("relax", int(round(p.shear.relax / dt)), kT, D0_kT * ia.kT, kappa, 0.0))
         out.append(Stage("shear", int(math.ceil(p.shear.strain / (rate * dt) - 1e-9)), kT, D0_kT * ia.kT, kappa, rate))
     return out
 

@@ -198,6 +198,10 @@ class Interactions:
         return self.D0 * (a_i + a_j) / 2
 
 
+#: (section, subsection) -> {field: default} of fields added after the first release (not hashed at their default)
+_LATER_FIELDS = {("protocol", "shear"): {"relax": 0.0}}
+
+
 @dataclass(frozen=True)
 class Quench:
     """An optional stage after gelation: run ``time`` at ``kT`` (None keeps kT) with ``kappa`` (None keeps it)."""
@@ -218,12 +222,15 @@ class Shear:
     """Steady simple shear (flow x, gradient y) to ``strain`` at Mason number ``mason`` or shear rate ``rate`` (one).
 
     ``kappa`` switches the Morse range for yielding (the paper: kappa a = 10); None keeps the gelation kappa.
+    ``relax`` runs that long at the shear's kappa without shear first (a "relax" stage: the gel re-equilibrates
+    after the switch; see docs/sim.md, "Shearing a gel").
     """
 
     strain: float = 1.0
     mason: float | None = None
     rate: float | None = None
     kappa: float | None = None
+    relax: float = 0.0
 
     def __post_init__(self):
         o = "Shear"
@@ -236,6 +243,7 @@ class Shear:
         object.__setattr__(self, "rate", check_float(self.rate, "rate", o, low=0, low_inclusive=False, allow_none=True))
         object.__setattr__(self, "kappa", check_float(self.kappa, "kappa", o, low=0, low_inclusive=False,
                                                       allow_none=True))
+        object.__setattr__(self, "relax", _pos(self.relax, "relax", o, zero=True))
 
 
 @dataclass(frozen=True)
@@ -420,6 +428,14 @@ class Scene:
         d = self.to_dict()
         d.pop("name", None)
         d.pop("description", None)
+        # fields added later are hashed only when they differ from their default, so that the run ids of
+        # earlier scenes (and their --resume) stay the same
+        for (section, sub), defaults in _LATER_FIELDS.items():
+            node = d.get(section, {}).get(sub) if sub else d.get(section)
+            if isinstance(node, dict):
+                for key, default in defaults.items():
+                    if key in node and node[key] == default:
+                        del node[key]
         text = json.dumps(d, sort_keys=True, separators=(",", ":"), allow_nan=False)
         return hashlib.sha256(text.encode()).hexdigest()[:12]
 

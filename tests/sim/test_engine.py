@@ -265,3 +265,20 @@ def test_pair_list_stays_complete_through_shear_and_flips(tmp_path, seed):
         i, j = R.build_pairs(ck["pos"], s["typ"], s["radii"], ck["box"], tab, 0.0)
     need = set(zip(i.tolist(), j.tolist()))
     assert need and need <= have
+
+
+def test_relax_stage_runs_at_the_shear_kappa_before_the_shear(tmp_path):
+    sc = tiny(**{"protocol.shear": {"strain": 0.1, "rate": 1.0, "kappa": 10.0, "relax": 0.3},
+                 "output.log_period": 50})
+    st = gs.stages(sc)
+    assert [s.name for s in st] == ["equilibrate", "gelate", "relax", "shear"]
+    relax, shear = st[2], st[3]
+    assert (relax.kappa, relax.rate, relax.n_steps) == (10.0, 0.0, 300)
+    assert (shear.kappa, shear.rate) == (10.0, 1.0)
+    res = gs.run(sc, out=tmp_path / "run")
+    logs = _frames(res.log)
+    stage = np.array([f.log["gelnet/stage"][0] for f in logs])
+    kappa = np.array([f.log["gelnet/kappa"][0] for f in logs])
+    strain = np.array([f.log["gelnet/strain"][0] for f in logs])
+    assert set(kappa[stage == 2]) == {10.0} and np.all(strain[stage == 2] == 0.0)
+    assert strain[-1] == pytest.approx(0.1, abs=1e-3)

@@ -88,3 +88,13 @@ def test_shipped_scenes_load():
     assert st[0].D0 == 0.0 and st[1].D0 == pytest.approx(1.2) and st[2].kappa == 10.0
     assert st[2].rate * st[2].n_steps * full.protocol.dt == pytest.approx(3.0, abs=2e-3)
     assert np.isfinite(full.shear_rate)
+
+
+def test_shear_relax_is_validated_and_hashed_only_when_set():
+    base = gs.Scene.from_dict({"name": "t", "protocol": {"shear": {"strain": 1.0, "rate": 0.1}}})
+    same = gs.Scene.from_dict({"name": "t", "protocol": {"shear": {"strain": 1.0, "rate": 0.1, "relax": 0.0}}})
+    assert base.run_id == same.run_id  # the fields added later keep earlier run ids at their defaults
+    assert gs.Scene.from_dict({"name": "t", "protocol": {"shear": {"strain": 1.0, "rate": 0.1, "relax": 2.0}}}).run_id \
+        != base.run_id
+    with pytest.raises(InvalidInputError, match="relax"):
+        gs.Shear(strain=1.0, rate=0.1, relax=-1.0)

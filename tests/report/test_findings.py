@@ -1,5 +1,7 @@
 """The findings table: each finding against a direct computation on hand-made and analysed bond tables."""
 
+from pathlib import Path
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -99,3 +101,49 @@ def test_louvain_control_has_the_gmm_k_and_the_same_bridge_rule():
     v = finding_values(r)
     assert v["louvain_bridge_fraction"] == pytest.approx(1 / len(bonds))
     assert v["louvain_bridges_in_high_ebc"] == 1.0 and v["louvain_high_ebc_in_bridges"] == 1.0
+
+
+# ---------------------------------------------------------------- the shipped sheared trajectory (issue 14)
+SHEARED = Path(__file__).resolve().parents[1] / "data" / "demo_sheared.gsd"
+
+
+@pytest.fixture(scope="module")
+def sheared_analysis():
+    import gelnet
+
+    # no scene.toml beside the file: the shear's bond-break threshold 3/kappa (kappa a = 10) is given explicitly
+    return gelnet.analyze(str(SHEARED), frame=0, reference=0, mechanics=False, seed=0, cache=False,
+                          cluster_options={"preset": "fast"}, yield_threshold=0.3)
+
+
+def test_yielding_rows_on_the_shipped_sheared_trajectory(sheared_analysis):
+    """The demo gel sheared with the reduced scenes' protocol (tests/data/make_sheared.py): the findings' yielding
+    rows against a brute-force count of broken bonds from the coordinates (numpy minimum image in each tilted box)."""
+    import gsd.hoomd
+
+    from gelnet import Box
+
+    a = sheared_analysis
+    v = finding_values(a)
+    t = a.bond_table
+    i, j = t["i"].to_numpy(), t["j"].to_numpy()
+    with gsd.hoomd.open(SHEARED) as traj:
+        frames = list(traj)
+    radius = frames[0].particles.diameter.astype(float) / 2
+    ever = np.zeros(len(t), bool)
+    for fr in frames:
+        lx, ly, lz, xy = (float(x) for x in fr.configuration.box[:4])
+        box = Box(lx, ly, lz, xy=xy)
+        d = box.minimum_image(fr.particles.position[i].astype(float) - fr.particles.position[j].astype(float))
+        ever |= np.linalg.norm(d, axis=1) - radius[i] - radius[j] > 0.3
+    br = t["bridge"].astype(str).to_numpy()
+    bridges, hi, tet = br != "none", t["high_ebc"].to_numpy(bool), t["in_tetrahedron"].to_numpy(bool)
+    other = ~(bridges | hi | tet | t["in_bipyramid"].to_numpy(bool))
+    assert v["broken_bridges"] == pytest.approx(ever[bridges].mean(), abs=1e-12)
+    assert v["broken_high_ebc"] == pytest.approx(ever[hi].mean(), abs=1e-12)
+    assert v["broken_other"] == pytest.approx(ever[other].mean(), abs=1e-12)
+    # the protocol yields like the paper: bridges and high-EBC bonds break more than the others
+    assert v["broken_bridges"] > v["broken_other"] + 0.1 and v["broken_high_ebc"] > v["broken_other"] + 0.05
+    assert 0.25 < v["broken_other"] < 0.5
+    table = findings([a])
+    assert {"broken_bridges", "broken_other", "d2min_sb_over_other"} <= set(table["key"] if "key" in table else table.index)

@@ -16,7 +16,7 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
-from ._validation import check_choice
+from ._validation import check_choice, check_int
 from .errors import InvalidInputError
 
 __all__ = ["SYSTEMS", "Reproduction", "reproduce", "estimate_cost"]
@@ -83,9 +83,55 @@ def _quiescent_frame(traj, scene) -> int:
     return before[-1]
 
 
+def _simulate(scene_dict, engine, run_dir, progress, threads):
+    """One simulation (a worker of :func:`reproduce`'s process pool, or called in-process): its trajectory path."""
+    from . import sim
+    from .lib.parallel import numba_threads
+
+    scene = sim.Scene.from_dict(scene_dict)
+    run_dir = Path(run_dir)
+    with numba_threads(threads):
+        res = sim.run(scene, engine=engine, out=run_dir, resume=(run_dir / "scene.toml").exists(), progress=progress)
+    return str(res.trajectory)
+
+
+def _simulate_all(runs, engine, progress, jobs, say):
+    """Run every (label, scene, run_dir) of ``runs``; ``jobs`` > 1: that many worker processes (spawned), each
+    with cpu_count // jobs numba threads. Returns {label: trajectory path}."""
+    import os
+
+    cpus = os.cpu_count() or 1
+    if jobs <= 1 or len(runs) == 1:
+        out = {}
+        for label, scene, run_dir in runs:
+            say(f"reproduce: {label} -> {run_dir}")
+            out[label] = _simulate(scene.to_dict(), engine, run_dir, progress, None)
+        return out
+    import concurrent.futures as cf
+    import multiprocessing as mp
+
+    threads = max(1, cpus // jobs)
+    say(f"reproduce: {len(runs)} simulations, {jobs} at a time (worker processes, {threads} thread(s) each)")
+    futures = {}
+    with cf.ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as pool:
+        try:
+            for label, scene, run_dir in runs:
+                futures[label] = pool.submit(_simulate, scene.to_dict(), engine, str(run_dir), progress, threads)
+            for label, _, run_dir in runs:
+                futures[label].result()
+                say(f"reproduce: {label} done -> {run_dir}")
+        except BaseException:
+            # Ctrl-C or a failed run: drop the queued runs (each finished or interrupted one resumes on a rerun)
+            for f in futures.values():
+                f.cancel()
+            raise
+    return {label: f.result() for label, f in futures.items()}
+
+
 def reproduce(out, *, scale: str = "reduced", systems=("small", "bimodal", "large"), sim_seeds=(1, 2),
               cluster_seeds=(0, 1, 2), engine: str = "embedded", cluster_options: dict | None = None,
-              scene_overrides: dict | None = None, progress: bool = False, say=print) -> Reproduction:
+              scene_overrides: dict | None = None, jobs: int | None = None, progress: bool = False,
+              say=print) -> Reproduction:
     """Run the paper's systems through gelation, shear, quiescent and yielding analysis; write the findings table.
 
     Parameters
@@ -106,6 +152,11 @@ def reproduce(out, *, scale: str = "reduced", systems=("small", "bimodal", "larg
         calibrated default (docs/clusters.md), and the table says which preset made the bridges.
     scene_overrides : dict, optional
         ``Scene.replace`` changes applied to every scene (e.g. ``{"system.L": 14.0}`` for a tiny test run).
+    jobs : int, optional
+        Simulations run at the same time, each in its own process (default: as many as there are cores, at most
+        one per simulation). The reduced scenes are below the embedded engine's two-thread threshold, so on
+        2 cores two runs side by side take about the time of one. Results do not depend on it (every run is
+        seeded and the engine is deterministic for any thread count).
     progress : bool
         Progress bars of the simulations and analyses.
     say : callable
@@ -134,14 +185,20 @@ def reproduce(out, *, scale: str = "reduced", systems=("small", "bimodal", "larg
         f"({parts})")
     analyses: dict[str, list[Path]] = {s: [] for s in systems}
     record = {"scale": scale, "engine": engine, "cluster_options": cluster_options, "systems": {}}
+    import os
+
+    if jobs is None:
+        jobs = min(len(scenes), os.cpu_count() or 1)
+    jobs = check_int(jobs, "jobs", "reproduce", low=1)
+    trajs = _simulate_all([(f"{system}, simulation seed {seed}", scene, out / system / f"sim-{seed}")
+                           for (system, seed), scene in scenes.items()], engine, progress, jobs, say)
     for (system, seed), scene in scenes.items():
         run_dir = out / system / f"sim-{seed}"
-        say(f"reproduce: {system}, simulation seed {seed} -> {run_dir}")
-        res = sim.run(scene, engine=engine, out=run_dir, resume=(run_dir / "scene.toml").exists(), progress=progress)
-        q = _quiescent_frame(res.trajectory, scene)
+        traj = trajs[f"{system}, simulation seed {seed}"]
+        q = _quiescent_frame(traj, scene)
         for c in cluster_seeds:
             adir = run_dir / f"analysis-{c}"
-            a = analyze(res.trajectory, reference=q, seed=int(c), cluster_options=cluster_options,
+            a = analyze(traj, reference=q, seed=int(c), cluster_options=cluster_options,
                         cache=out / "cache", progress=progress)
             a.write(adir)
             analyses[system].append(adir)

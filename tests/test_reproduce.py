@@ -59,3 +59,27 @@ def test_tiny_reproduction_end_to_end(tmp_path):
     again = reproduce(out, systems=("bimodal", "small"), sim_seeds=(1, 2), cluster_seeds=(0, 1),
                       cluster_options=FAST, scene_overrides=TINY, say=lambda m: None)
     pd.testing.assert_frame_equal(again.findings, r.findings)
+
+
+def test_parallel_simulations_equal_serial_ones(tmp_path):
+    """jobs=2 runs the simulations in two spawned processes: the same trajectories bit for bit as jobs=1."""
+    import gsd.hoomd
+    import numpy as np
+
+    from gelnet.reproduce import _simulate_all
+
+    tiny = {"system.L": 16.0, "protocol.equilibrate": 0.1, "protocol.gelate": 0.5, "protocol.shear.strain": 0.05,
+            "output.frame_period": 200}
+    runs = [(f"bimodal {s}", _scene("bimodal", "reduced", s, tiny), tmp_path / f"{k}-{s}")
+            for k in ("a",) for s in (1, 2)]
+    serial = _simulate_all(runs, "embedded", False, 1, lambda m: None)
+    runs2 = [(lab, sc, tmp_path / f"b-{lab[-1]}") for lab, sc, _ in runs]
+    msgs = []
+    parallel = _simulate_all(runs2, "embedded", False, 2, msgs.append)
+    assert any("2 at a time" in m for m in msgs)
+    for lab in serial:
+        with gsd.hoomd.open(serial[lab]) as a, gsd.hoomd.open(parallel[lab]) as b:
+            assert len(a) == len(b) > 1
+            for fa, fb in zip(a, b):
+                np.testing.assert_array_equal(fa.particles.position, fb.particles.position)
+                np.testing.assert_array_equal(fa.particles.velocity, fb.particles.velocity)

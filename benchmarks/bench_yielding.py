@@ -38,7 +38,7 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(__file__))
 
 import gelnet  # noqa: E402
-from gelnet import _trajectory_analysis as TA  # noqa: E402
+from gelnet.analysis import _backends as TA  # noqa: E402
 from gelnet.yielding import FramePool, bond_survival, d2min_series  # noqa: E402
 
 
@@ -122,7 +122,7 @@ def main(argv=None):
                     runs = [run(fn, backend, args.jobs) for _ in range(args.repeat)]
                     res[label] = min(runs, key=lambda r: r["wall"])
                 rows.append((name, res))
-        # the workers keep freed memory in their heap (gelnet._trajectory_analysis._tune_malloc); the same setting
+        # the workers keep freed memory in their heap (gelnet.analysis._backends._tune_malloc); the same setting
         # in this process gives the fair serial baseline (it changes this process for good, so it comes last)
         TA._tune_malloc()
         for name, fn in analyses:

@@ -8,7 +8,7 @@ Only what was asked for is computed; the expensive steps (EBC, clusters, modulus
 are cached on disk (:mod:`gelnet._cache`), so a second call is instant and identical.
 
 Scale-out: :func:`analyze_frames` (many frames of one trajectory, through the frame backends
-of :mod:`gelnet._trajectory_analysis`), :func:`analyze_many` (many trajectories) and
+of :mod:`gelnet.analysis.base`), :func:`analyze_many` (many trajectories) and
 :func:`distributed_edge_betweenness` (one large graph's EBC split by sources over dask workers).
 """
 
@@ -295,7 +295,7 @@ def _arrays_to_df(arrays: dict, prefix: str):
 # ---------------------------------------------------------------------------- inputs
 def _resolve_source(source, func, open_options):
     """(FrameSource or None, frames list or None, description, file digest or None)."""
-    from ._trajectory_analysis import as_source
+    from .analysis.base import as_source
 
     if isinstance(source, Frame):
         return None, [source], "<Frame>", None
@@ -986,7 +986,7 @@ def analyze_frames(
     """:func:`analyze` of many frames of one trajectory, frame-parallel.
 
     Frames are independent, so they go through the frame backends of gelnet's multi-frame
-    analyses (:func:`gelnet._trajectory_analysis.map_frames`): "serial", "processes" (spawned
+    analyses (:func:`gelnet.analysis.FrameAnalysis.run`): "serial", "processes" (spawned
     workers that open the file themselves) or "dask" (tasks on the active
     ``dask.distributed.Client``, e.g. a LocalCluster or a dask-jobqueue cluster).
 
@@ -1006,7 +1006,7 @@ def analyze_frames(
     -------
     list of Analysis, in frame order (``frame_index`` set to each frame's index).
     """
-    from ._trajectory_analysis import as_source, map_frames, select_frames
+    from .analysis.base import as_source, map_frames, select_frames
 
     func = "analyze_frames"
     for bad in ("frame", "reference", "yielding"):

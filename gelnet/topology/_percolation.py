@@ -156,7 +156,7 @@ def percolation_time(trajectory, *, delta: float = 0.05, origin: float | None = 
     import pandas as pd
     from tqdm.auto import tqdm
 
-    from .._trajectory_analysis import as_source, select_frames
+    from ..analysis.base import as_source, select_frames
     from ._contacts import contact_network
 
     func = "percolation_time"

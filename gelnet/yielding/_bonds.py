@@ -6,19 +6,22 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._trajectory_analysis import FramePool, aligned, as_source, map_frames, match_ids, select_frames
-from .._validation import check_array, check_choice, check_float, check_int
+from ..analysis.base import FramePool, aligned, match_ids
+from .._validation import check_array, check_choice, check_float
 from ..errors import EmptyNetworkError, InvalidInputError
 from ..frame import Frame
 from ._classes import resolve_classes
-from ._d2min import _check_network
-from ._kinematics import affine_map, pair_separations, resolve_strain
+from ._kinematics import affine_map, pair_separations
+from ._reference import ReferenceAnalysis, check_bonded
 
 __all__ = [
     "fabric_tensor",
     "fabric_deviator",
     "shear_plane_angle",
     "BondBreaks",
+    "BondBreaksAnalysis",
+    "BondOrientationAnalysis",
+    "BondStrainAnalysis",
     "bond_breaks",
     "bond_survival",
     "bond_orientation",
@@ -101,42 +104,43 @@ def shear_plane_angle(phi) -> float:
 # ---------------------------------------------------------------------- shared bond tracking
 
 
-def _prepare(trajectory, func, reference, network, delta, classes, start, stop, step, frames, strain, strain_key,
-             shear_rate, open_options, increasing=False):
-    src = as_source(trajectory, func, open_options=open_options)
-    try:
-        return _prepare_source(src, func, reference, network, delta, classes, start, stop, step, frames, strain,
-                               strain_key, shear_rate, increasing)
-    except BaseException:
-        src.close()
-        raise
+class _BondAnalysis(ReferenceAnalysis):
+    """The reference network's bonds followed through the selected frames (the context every bond analysis shares).
 
+    Subclasses add to the context in ``_bond_context`` what their per-frame step needs (``want``: the
+    quantities :func:`_bond_worker` computes per frame) and turn the per-frame results into their table.
+    """
 
-def _prepare_source(src, func, reference, network, delta, classes, start, stop, step, frames, strain, strain_key,
-                    shear_rate, increasing):
-    n = len(src)
-    ref_idx = check_int(reference, "reference", func, low=-n, high=n - 1) % n
-    idx = select_frames(n, func, start=start, stop=stop, step=step, frames=frames)
-    if increasing and len(idx) > 1 and np.any(np.diff(idx) <= 0):
-        raise InvalidInputError(f"{func} follows bonds in time: the selected frames must be strictly increasing.")
-    ref = src[ref_idx]
-    if network is None:
-        from ..topology import contact_network
+    def _prepare(self, source, frames):
+        func = self.func
+        ref = source[self.reference]
+        network = self._reference_network(ref)
+        check_bonded(network, func)
+        cls = resolve_classes(self.classes, network, func)
+        dgam = self._strain_change(source, frames)
+        bi, bj = np.asarray(network.i), np.asarray(network.j)
+        d0 = ref.box.minimum_image(ref.positions[bj] - ref.positions[bi])
+        ctx = dict(
+            ids=np.array(ref.ids), box=ref.box, strain=dgam, bi=bi, bj=bj, d0=d0,
+            rsum=ref.radii[bi] + ref.radii[bj], r0=np.sqrt(np.einsum("ma,ma->m", d0, d0)), classes=cls,
+        )
+        self.bond_classes = cls
+        ctx.update(func=func, lattice=self.lattice, **self._bond_context(network))
+        return ctx
 
-        network = contact_network(ref, delta=delta)
-    _check_network(network, ref, func)
-    if network.n_bonds == 0:
-        raise EmptyNetworkError(f"The reference network of {func} has no bonds.")
-    cls = resolve_classes(classes, network, func)
-    gam = resolve_strain(src, np.concatenate([[ref_idx], idx]), strain, strain_key, shear_rate, func)
-    dgam = {int(k): float(g - gam[0]) for k, g in zip(idx, gam[1:])}
-    bi, bj = np.asarray(network.i), np.asarray(network.j)
-    d0 = ref.box.minimum_image(ref.positions[bj] - ref.positions[bi])
-    ctx = dict(
-        ids=np.array(ref.ids), box=ref.box, strain=dgam, bi=bi, bj=bj, d0=d0,
-        rsum=ref.radii[bi] + ref.radii[bj], r0=np.sqrt(np.einsum("ma,ma->m", d0, d0)), classes=cls,
-    )
-    return src, ref, network, idx, dgam, ctx
+    def _bond_context(self, network) -> dict:
+        raise NotImplementedError
+
+    @staticmethod
+    def _single_frame(frame: Frame, context: dict, index: int):
+        return _bond_worker(frame, context, index)
+
+    def _class_table(self, recs, columns):
+        import pandas as pd
+
+        df = pd.DataFrame(recs, columns=columns)
+        df["class"] = pd.Categorical(df["class"], categories=list(self.bond_classes))
+        return df
 
 
 def _bond_worker(frame: Frame, ctx: dict, k: int):
@@ -257,6 +261,101 @@ class BondBreaks:
         return df
 
 
+class BondBreaksAnalysis(_BondAnalysis):
+    """:func:`bond_breaks` as a :class:`gelnet.analysis.FrameAnalysis`: ``BondBreaksAnalysis(traj, ...).run(...)``.
+
+    The parameters of ``__init__`` are those of :func:`bond_breaks` without the frame selection and
+    backend (which go to :meth:`~gelnet.analysis.FrameAnalysis.run`); ``results`` is a :class:`BondBreaks`.
+    """
+
+    func = "bond_breaks"
+    increasing = True
+
+    def __init__(self, trajectory, *, threshold: float | None = None, hysteresis: float | None = None,
+                 track_reformation: bool = False, **params):
+        super().__init__(trajectory, **params)
+        self.threshold = threshold
+        self.hysteresis = hysteresis
+        self.track_reformation = track_reformation
+
+    def _bond_context(self, network):
+        func = self.func
+        self._thr = _threshold(self.threshold, network, self.delta, func)
+        self._eta = 0.0 if self.hysteresis is None else check_float(self.hysteresis, "hysteresis", func, low=0.0)
+        return dict(want={"breaks"}, break_at=self._thr + self._eta,
+                    reform_at=self._thr if self.track_reformation else None)
+
+    def _conclude(self, out):
+        idx = self.frames
+        network = self.network
+        nb = network.n_bonds
+        packed = np.stack([o["above"] for o in out])  # (F, ceil(nb / 8)) uint8: the cumulative OR runs on packed bits
+        broken = np.unpackbits(np.bitwise_or.accumulate(packed, axis=0), axis=1, count=nb).view(bool)
+        nref = np.zeros(nb, dtype=np.int64)
+        if self.track_reformation:
+            above = np.unpackbits(packed, axis=1, count=nb).view(bool)
+            below = np.unpackbits(np.stack([o["below"] for o in out]), axis=1, count=nb).view(bool)
+            state = np.zeros_like(above)
+            cur = np.zeros(nb, dtype=bool)
+            for f in range(len(idx)):
+                reform = cur & below[f]
+                nref += reform
+                cur = (cur & ~below[f]) | above[f]
+                state[f] = cur
+        else:
+            state = broken
+        n_broken = np.count_nonzero(broken, axis=0)  # broken is monotone in time: it starts at frame F - n_broken
+        first = np.where(n_broken > 0, len(idx) - n_broken, -1)
+        strain_arr = self._strain_array()
+        bframe = np.where(first >= 0, idx[np.maximum(first, 0)], -1)
+        bstrain = np.where(first >= 0, strain_arr[np.maximum(first, 0)], np.nan)
+        return BondBreaks(np.array(network.i), np.array(network.j), bframe, bstrain, broken, state, nref,
+                          np.asarray(idx), strain_arr, self.bond_classes, self._thr, self._eta)
+
+
+class BondOrientationAnalysis(_BondAnalysis):
+    """:func:`bond_orientation` as a :class:`gelnet.analysis.FrameAnalysis` (``results``: the tidy fabric table)."""
+
+    func = "bond_orientation"
+
+    def __init__(self, trajectory, *, bonds: str = "all", threshold: float | None = None, **params):
+        check_choice(bonds, "bonds", self.func, ("all", "intact"))
+        super().__init__(trajectory, **params)
+        self.bonds = bonds
+        self.threshold = threshold
+
+    def _bond_context(self, network):
+        return dict(want={"fabric"}, intact_only=self.bonds == "intact",
+                    threshold=_threshold(self.threshold, network, self.delta, self.func))
+
+    def _conclude(self, out):
+        dgam = self.strain_change
+        recs = []
+        for k, o in zip(self.frames, out):
+            for name, nb, phi in o["fabric"]:
+                ang = shear_plane_angle(phi) if nb else np.nan
+                recs.append((int(k), dgam[int(k)], name, nb, phi[0, 0], phi[1, 1], phi[2, 2], phi[0, 1], phi[0, 2],
+                             phi[1, 2], 7.5 * phi[0, 1], ang))
+        return self._class_table(recs, ["frame", "strain", "class", "n_bonds", "phi_xx", "phi_yy", "phi_zz", "phi_xy",
+                                        "phi_xz", "phi_yz", "a_xy", "angle"])
+
+
+class BondStrainAnalysis(_BondAnalysis):
+    """:func:`bond_strain` as a :class:`gelnet.analysis.FrameAnalysis` (``results``: the tidy bond-strain table)."""
+
+    func = "bond_strain"
+
+    def _bond_context(self, network):
+        return dict(want={"strain"})
+
+    def _conclude(self, out):
+        dgam = self.strain_change
+        recs = [(int(k), dgam[int(k)], name, nb, mean, med)
+                for k, o in zip(self.frames, out) for name, nb, mean, med in o["strain"]]
+        return self._class_table(recs, ["frame", "strain", "class", "n_bonds", "mean_bond_strain",
+                                        "median_bond_strain"])
+
+
 def bond_breaks(
     trajectory,
     *,
@@ -300,42 +399,11 @@ def bond_breaks(
     -------
     BondBreaks
     """
-    func = "bond_breaks"
-    src, ref, network, idx, dgam, ctx = _prepare(
-        trajectory, func, reference, network, delta, classes, start, stop, step, frames, strain, strain_key,
-        shear_rate, open_options, increasing=True,
-    )
-    try:
-        thr = _threshold(threshold, network, delta, func)
-        eta = 0.0 if hysteresis is None else check_float(hysteresis, "hysteresis", func, low=0.0)
-        ctx.update(func=func, lattice=lattice, want={"breaks"}, break_at=thr + eta,
-                   reform_at=thr if track_reformation else None)
-        out = map_frames(_bond_worker, src, idx, ctx, backend=backend, n_jobs=n_jobs, progress=progress, desc=func, func=func)
-    finally:
-        src.close()
-    nb = network.n_bonds
-    packed = np.stack([o["above"] for o in out])  # (F, ceil(nb / 8)) uint8: the cumulative OR runs on packed bits
-    broken = np.unpackbits(np.bitwise_or.accumulate(packed, axis=0), axis=1, count=nb).view(bool)
-    nref = np.zeros(nb, dtype=np.int64)
-    if track_reformation:
-        above = np.unpackbits(packed, axis=1, count=nb).view(bool)
-        below = np.unpackbits(np.stack([o["below"] for o in out]), axis=1, count=nb).view(bool)
-        state = np.zeros_like(above)
-        cur = np.zeros(nb, dtype=bool)
-        for f in range(len(idx)):
-            reform = cur & below[f]
-            nref += reform
-            cur = (cur & ~below[f]) | above[f]
-            state[f] = cur
-    else:
-        state = broken
-    n_broken = np.count_nonzero(broken, axis=0)  # broken is monotone in time: it starts at frame F - n_broken
-    first = np.where(n_broken > 0, len(idx) - n_broken, -1)
-    strain_arr = np.array([dgam[int(k)] for k in idx])
-    bframe = np.where(first >= 0, idx[np.maximum(first, 0)], -1)
-    bstrain = np.where(first >= 0, strain_arr[np.maximum(first, 0)], np.nan)
-    return BondBreaks(np.array(network.i), np.array(network.j), bframe, bstrain, broken, state, nref, np.asarray(idx),
-                      strain_arr, ctx["classes"], thr, eta)
+    return BondBreaksAnalysis(
+        trajectory, reference=reference, threshold=threshold, classes=classes, network=network, delta=delta,
+        hysteresis=hysteresis, track_reformation=track_reformation, strain=strain, strain_key=strain_key,
+        shear_rate=shear_rate, lattice=lattice, open_options=open_options,
+    ).run(start=start, stop=stop, step=step, frames=frames, backend=backend, n_jobs=n_jobs, progress=progress).results
 
 
 def bond_survival(
@@ -397,7 +465,7 @@ def bond_survival(
     backend : {"serial", "processes", "dask"} or FramePool
         ``"processes"``: a fresh pool of ``n_jobs`` workers for this call; a
         :class:`~gelnet.yielding.FramePool`: its warm workers (reuse one across
-        analyses). See :func:`gelnet._trajectory_analysis.map_frames`.
+        analyses). See :func:`gelnet.analysis.FrameAnalysis.run`.
     n_jobs, progress, open_options :
         Worker processes for "processes"; a tqdm progress bar; reader options when
         ``trajectory`` is a path.
@@ -474,30 +542,11 @@ def bond_orientation(
         component of the deviatoric fabric), angle (principal bond direction in the
         shear plane, degrees from the flow direction x; :func:`shear_plane_angle`).
     """
-    func = "bond_orientation"
-    check_choice(bonds, "bonds", func, ("all", "intact"))
-    src, ref, network, idx, dgam, ctx = _prepare(
-        trajectory, func, reference, network, delta, classes, start, stop, step, frames, strain, strain_key,
-        shear_rate, open_options,
-    )
-    try:
-        ctx.update(func=func, lattice=lattice, want={"fabric"}, intact_only=bonds == "intact",
-                   threshold=_threshold(threshold, network, delta, func))
-        out = map_frames(_bond_worker, src, idx, ctx, backend=backend, n_jobs=n_jobs, progress=progress, desc=func, func=func)
-    finally:
-        src.close()
-    import pandas as pd
-
-    recs = []
-    for k, o in zip(idx, out):
-        for name, nb, phi in o["fabric"]:
-            ang = shear_plane_angle(phi) if nb else np.nan
-            recs.append((int(k), dgam[int(k)], name, nb, phi[0, 0], phi[1, 1], phi[2, 2], phi[0, 1], phi[0, 2],
-                         phi[1, 2], 7.5 * phi[0, 1], ang))
-    df = pd.DataFrame(recs, columns=["frame", "strain", "class", "n_bonds", "phi_xx", "phi_yy", "phi_zz", "phi_xy",
-                                     "phi_xz", "phi_yz", "a_xy", "angle"])
-    df["class"] = pd.Categorical(df["class"], categories=list(ctx["classes"]))
-    return df
+    return BondOrientationAnalysis(
+        trajectory, reference=reference, classes=classes, network=network, delta=delta, bonds=bonds,
+        threshold=threshold, strain=strain, strain_key=strain_key, shear_rate=shear_rate, lattice=lattice,
+        open_options=open_options,
+    ).run(start=start, stop=stop, step=step, frames=frames, backend=backend, n_jobs=n_jobs, progress=progress).results
 
 
 def bond_strain(
@@ -533,19 +582,7 @@ def bond_strain(
         Tidy, one row per (frame, class): frame, strain, class, n_bonds,
         mean_bond_strain, median_bond_strain.
     """
-    func = "bond_strain"
-    src, ref, network, idx, dgam, ctx = _prepare(
-        trajectory, func, reference, network, delta, classes, start, stop, step, frames, strain, strain_key,
-        shear_rate, open_options,
-    )
-    try:
-        ctx.update(func=func, lattice=lattice, want={"strain"})
-        out = map_frames(_bond_worker, src, idx, ctx, backend=backend, n_jobs=n_jobs, progress=progress, desc=func, func=func)
-    finally:
-        src.close()
-    import pandas as pd
-
-    recs = [(int(k), dgam[int(k)], name, nb, mean, med) for k, o in zip(idx, out) for name, nb, mean, med in o["strain"]]
-    df = pd.DataFrame(recs, columns=["frame", "strain", "class", "n_bonds", "mean_bond_strain", "median_bond_strain"])
-    df["class"] = pd.Categorical(df["class"], categories=list(ctx["classes"]))
-    return df
+    return BondStrainAnalysis(
+        trajectory, reference=reference, classes=classes, network=network, delta=delta, strain=strain,
+        strain_key=strain_key, shear_rate=shear_rate, lattice=lattice, open_options=open_options,
+    ).run(start=start, stop=stop, step=step, frames=frames, backend=backend, n_jobs=n_jobs, progress=progress).results

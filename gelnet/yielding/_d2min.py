@@ -6,15 +6,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._trajectory_analysis import FramePool, aligned, as_source, map_frames, match_ids, select_frames
+from ..analysis.base import FramePool, aligned, match_ids
 from .._validation import check_choice, check_float, check_int
 from ..errors import BoxTooSmallError, InvalidInputError
 from ..frame import Frame, require_particles
 from ..io import as_frame
 from ._classes import particle_classes, resolve_classes
-from ._kinematics import affine_map, pair_separations, resolve_strain
+from ._kinematics import affine_map, pair_separations
+from ._reference import ReferenceAnalysis
 
-__all__ = ["D2minResult", "D2minSeries", "d2min", "d2min_series", "neighbor_pairs"]
+__all__ = ["D2minResult", "D2minSeries", "D2minSeriesAnalysis", "d2min", "d2min_series", "neighbor_pairs"]
 
 _METHODS = ("numba", "numpy", "loop")
 
@@ -285,6 +286,64 @@ def _d2min_worker(frame: Frame, ctx: dict, k: int):
     return rows, (vals if ctx["keep"] else None), (valid if ctx["keep"] else None)
 
 
+class D2minSeriesAnalysis(ReferenceAnalysis):
+    """:func:`d2min_series` as a :class:`gelnet.analysis.FrameAnalysis` (``results``: a :class:`D2minSeries`).
+
+    The parameters of ``__init__`` are those of :func:`d2min_series` without the frame selection and
+    backend (which go to :meth:`~gelnet.analysis.FrameAnalysis.run`).
+    """
+
+    func = "d2min_series"
+
+    def __init__(self, trajectory, *, cutoff: float, min_neighbors: int = 3, max_condition: float = 1e8,
+                 method: str = "numba", keep_values: bool = False, **params):
+        func = self.func
+        self.cutoff, self.min_neighbors, self.max_condition = _check_common(cutoff, min_neighbors, max_condition,
+                                                                            method, func)
+        if method == "loop":
+            raise InvalidInputError(f"The 'method' parameter of {func} must be 'numba' or 'numpy'. Got 'loop' instead.")
+        super().__init__(trajectory, **params)
+        self.method = method
+        self.keep_values = bool(keep_values)
+
+    def _prepare(self, source, frames):
+        func = self.func
+        dgam = self._strain_change(source, frames)
+        ref = source[self.reference]
+        if self.classes is not None:
+            network = self._reference_network(ref)
+            part = particle_classes(resolve_classes(self.classes, network, func), network)
+        else:
+            part = {"all": np.ones(ref.n_particles, dtype=bool)}
+        self.particle_classes = part
+        self.ids = np.array(ref.ids)
+        i, j, d0 = neighbor_pairs(ref, self.cutoff, func)
+        return dict(
+            ids=np.array(ref.ids), box=ref.box, strain=dgam, lattice=self.lattice, i=i, j=j, d0=d0,
+            method=self.method, min_neighbors=self.min_neighbors, max_condition=self.max_condition, classes=part,
+            keep=self.keep_values,
+        )
+
+    @staticmethod
+    def _single_frame(frame: Frame, context: dict, index: int):
+        return _d2min_worker(frame, context, index)
+
+    def _conclude(self, out):
+        import pandas as pd
+
+        idx = self.frames
+        strain_arr = self._strain_array()
+        recs = []
+        for k, g, (rows, _, _) in zip(idx, strain_arr, out):
+            for name, npart, nvalid, mean, med in rows:
+                recs.append((int(k), g, name, npart, nvalid, mean, med))
+        table = pd.DataFrame(recs, columns=["frame", "strain", "class", "n_particles", "n_valid", "mean", "median"])
+        table["class"] = pd.Categorical(table["class"], categories=list(self.particle_classes))
+        values = np.stack([o[1] for o in out]) if self.keep_values else None
+        valid = np.stack([o[2] for o in out]) if self.keep_values else None
+        return D2minSeries(np.asarray(idx), strain_arr, table, values, valid, self.ids)
+
+
 def d2min_series(
     trajectory,
     *,
@@ -340,7 +399,7 @@ def d2min_series(
     backend : {"serial", "processes", "dask"} or FramePool
         ``"processes"``: a fresh pool of ``n_jobs`` workers for this call; a
         :class:`FramePool`: its warm workers (reuse one across analyses). See
-        :func:`gelnet._trajectory_analysis.map_frames`.
+        :func:`gelnet.analysis.FrameAnalysis.run`.
     n_jobs, progress :
         Worker processes for "processes"; a tqdm progress bar.
     open_options : mapping, optional
@@ -354,54 +413,8 @@ def d2min_series(
     -----
     Cost O(F N z); frames are independent, so the process backend scales with cores.
     """
-    func = "d2min_series"
-    cutoff, min_neighbors, max_condition = _check_common(cutoff, min_neighbors, max_condition, method, func)
-    if method == "loop":
-        raise InvalidInputError(f"The 'method' parameter of {func} must be 'numba' or 'numpy'. Got 'loop' instead.")
-    src = as_source(trajectory, func, open_options=open_options)
-    try:
-        n = len(src)
-        ref_idx = check_int(reference, "reference", func, low=-n, high=n - 1) % n
-        idx = select_frames(n, func, start=start, stop=stop, step=step, frames=frames)
-        gam_all = resolve_strain(src, np.concatenate([[ref_idx], idx]), strain, strain_key, shear_rate, func)
-        ref = src[ref_idx]
-        dgam = {int(k): float(g - gam_all[0]) for k, g in zip(idx, gam_all[1:])}
-        if classes is not None:
-            if network is None:
-                from ..topology import contact_network
-
-                network = contact_network(ref, delta=delta)
-            _check_network(network, ref, func)
-            part = particle_classes(resolve_classes(classes, network, func), network)
-        else:
-            part = {"all": np.ones(ref.n_particles, dtype=bool)}
-        i, j, d0 = neighbor_pairs(ref, cutoff, func)
-        ctx = dict(
-            ids=np.array(ref.ids), box=ref.box, strain=dgam, lattice=lattice, i=i, j=j, d0=d0, method=method,
-            min_neighbors=min_neighbors, max_condition=max_condition, classes=part, keep=bool(keep_values),
-        )
-        out = map_frames(_d2min_worker, src, idx, ctx, backend=backend, n_jobs=n_jobs, progress=progress, desc=func, func=func)
-    finally:
-        src.close()
-    import pandas as pd
-
-    strain_arr = np.array([dgam[int(k)] for k in idx])
-    recs = []
-    for k, g, (rows, _, _) in zip(idx, strain_arr, out):
-        for name, npart, nvalid, mean, med in rows:
-            recs.append((int(k), g, name, npart, nvalid, mean, med))
-    table = pd.DataFrame(recs, columns=["frame", "strain", "class", "n_particles", "n_valid", "mean", "median"])
-    table["class"] = pd.Categorical(table["class"], categories=list(part))
-    values = np.stack([o[1] for o in out]) if keep_values else None
-    valid = np.stack([o[2] for o in out]) if keep_values else None
-    return D2minSeries(np.asarray(idx), strain_arr, table, values, valid, np.array(ref.ids))
-
-
-def _check_network(network, ref: Frame, func: str):
-    if not hasattr(network, "n_bonds") or not hasattr(network, "bond_id"):
-        raise InvalidInputError(f"The 'network' parameter of {func} must be a gelnet.topology.ContactNetwork. Got {type(network).__name__}.")
-    if network.n_particles != ref.n_particles:
-        raise InvalidInputError(
-            f"The 'network' given to {func} has {network.n_particles} particles but the reference frame has "
-            f"{ref.n_particles}; build it from the reference frame."
-        )
+    return D2minSeriesAnalysis(
+        trajectory, cutoff=cutoff, reference=reference, classes=classes, network=network, delta=delta,
+        strain=strain, strain_key=strain_key, shear_rate=shear_rate, lattice=lattice, min_neighbors=min_neighbors,
+        max_condition=max_condition, method=method, keep_values=keep_values, open_options=open_options,
+    ).run(start=start, stop=stop, step=step, frames=frames, backend=backend, n_jobs=n_jobs, progress=progress).results

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._trajectory_analysis import FrameSource, aligned, as_source, match_ids, select_frames
+from ..analysis.base import FrameSource, aligned, as_source, match_ids, select_frames
 from .._validation import check_array, check_choice, check_float, check_int
 from ..box import Box
 from ..errors import InvalidInputError

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._trajectory_analysis import as_source, select_frames
+from ..analysis.base import as_source, select_frames
 from .._validation import check_array, check_choice, check_float, check_int
 from ..errors import GelnetWarning, InvalidInputError
 from ._kinematics import resolve_strain

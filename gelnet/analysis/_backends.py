@@ -1,11 +1,8 @@
-"""Shared machinery of multi-frame analyses: frame sources, frame selection, id matching and backends.
+"""Frame backends of multi-frame analyses: serial, processes (:class:`FramePool`) and dask.
 
-Every multi-frame analysis of gelnet (gelnet.yielding, the CLI) goes through
-:func:`map_frames`: it takes a *source* (a path, a :class:`gelnet.io.Trajectory` or
-any sequence of :class:`~gelnet.Frame` objects), a selection of frame indices
-(``start/stop/step`` or ``frames``, resolved by
-:func:`gelnet._validation.check_frames_selection`), and a picklable per-frame
-*worker* ``worker(frame, context, index) -> result`` (``index`` is the frame's index in the source), and runs it
+:func:`map_frames` applies a picklable per-frame *worker* ``worker(frame, context, index) -> result``
+(``index`` is the frame's index in the source) to the selected frames of a
+:class:`~gelnet.analysis.base.FrameSource`, and returns the results in the order of the selection:
 
 - ``backend="serial"``: in this process, one frame at a time;
 - ``backend="processes"``: in a fresh :class:`FramePool` of ``n_jobs`` worker
@@ -20,171 +17,28 @@ any sequence of :class:`~gelnet.Frame` objects), a selection of frame indices
   default scheduler, or ``dask_scheduler=``). dask is optional
   (``pip install 'gelnet[dask]'``) and imported only here.
 
-Results come back in the order of the selected frames. A tqdm progress bar is shown
-with ``progress=True`` (updated per chunk in the parallel backends).
-
-Particles are matched across frames by :attr:`Frame.ids`, never by their order in
-the file: :func:`match_ids` returns, for each particle of a reference frame, its row
-in another frame.
+A tqdm progress bar is shown with ``progress=True`` (updated per chunk in the parallel backends).
+:class:`gelnet.analysis.FrameAnalysis` is the way in for analyses; this module is its engine room.
 """
 
 from __future__ import annotations
 
 import math
 import os
-from collections.abc import Sequence
-from typing import Any, Callable
+from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 
-from ._validation import check_choice, check_frames_selection, check_int
-from .errors import InvalidInputError, MissingDependencyError
-from .frame import Frame
+from .._validation import check_choice, check_int
+from ..errors import InvalidInputError, MissingDependencyError
+from ..frame import Frame
 
-__all__ = ["FrameSource", "FramePool", "as_source", "select_frames", "map_frames", "match_ids", "BACKENDS"]
+if TYPE_CHECKING:  # annotations only (base imports this module)
+    from .base import FrameSource
+
+__all__ = ["FramePool", "map_frames", "BACKENDS", "LAST_RUN"]
 
 BACKENDS = ("serial", "processes", "dask")
-
-
-class FrameSource:
-    """A uniform, indexable view of the ways a trajectory can be given.
-
-    Parameters
-    ----------
-    trajectory : str, os.PathLike, gelnet.io.Trajectory, or sequence of Frame
-    func : str
-        Name of the calling function, for messages.
-    open_options : mapping, optional
-        Reader options used when ``trajectory`` is a path (``gelnet.io.open(path, **open_options)``).
-
-    Attributes
-    ----------
-    spec : tuple or None
-        ``(path, format, options, indices)`` that lets a worker process open the same
-        frames itself, or None for in-memory sources (whose frames are then pickled).
-    """
-
-    def __init__(self, trajectory: Any, func: str, *, open_options: dict | None = None):
-        self.func = func
-        self._owns = False
-        self.spec = None
-        if isinstance(trajectory, (str, os.PathLike)):
-            from . import io as gio
-
-            opts = dict(open_options or {})
-            self._traj = gio.open(trajectory, **opts)
-            self._owns = True
-            fmt = opts.pop("format", None) or self._traj.format
-            self.spec = (os.fspath(trajectory), fmt, opts, None)
-            self.kind = "file"
-        elif isinstance(trajectory, Frame):
-            self._traj = [trajectory]
-            self.kind = "frames"
-        elif _is_gelnet_trajectory(trajectory):
-            self._traj = trajectory
-            self.kind = "trajectory"
-            options = getattr(trajectory, "options", None)
-            if trajectory.path is not None and options is not None:
-                self.spec = (trajectory.path, trajectory.format, dict(options), np.asarray(trajectory.indices))
-        elif isinstance(trajectory, Sequence) and not isinstance(trajectory, (str, bytes)):
-            for k, f in enumerate(trajectory):
-                if not isinstance(f, Frame):
-                    raise InvalidInputError(
-                        f"The 'trajectory' parameter of {func} must be a path, a gelnet.io.Trajectory or a sequence of "
-                        f"gelnet.Frame objects. Item {k} is {type(f).__name__}."
-                    )
-            self._traj = trajectory
-            self.kind = "frames"
-        else:
-            raise InvalidInputError(
-                f"The 'trajectory' parameter of {func} must be a path, a gelnet.io.Trajectory or a sequence of "
-                f"gelnet.Frame objects. Got {type(trajectory).__name__} instead."
-            )
-
-    def __len__(self) -> int:
-        return len(self._traj)
-
-    def __getitem__(self, k: int) -> Frame:
-        return self._traj[int(k)]
-
-    def read_log(self):
-        """The trajectory's per-frame log (pandas DataFrame) when the source has one, else None."""
-        if hasattr(self._traj, "read_log"):
-            return self._traj.read_log()
-        return None
-
-    def read_log_full(self):
-        """Like :meth:`read_log` with non-scalar quantities (e.g. the pressure tensor), or None."""
-        if hasattr(self._traj, "read_log"):
-            return self._traj.read_log(scalar_only=False)
-        return None
-
-    def close(self) -> None:
-        if self._owns:
-            self._traj.close()
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
-
-
-def _is_gelnet_trajectory(obj) -> bool:
-    try:
-        from .io import Trajectory
-    except ImportError:  # pragma: no cover - io is part of the package
-        return False
-    return isinstance(obj, Trajectory)
-
-
-def as_source(trajectory, func: str, *, open_options: dict | None = None) -> FrameSource:
-    """Wrap ``trajectory`` into a :class:`FrameSource` (a FrameSource passes through)."""
-    if isinstance(trajectory, FrameSource):
-        return trajectory
-    return FrameSource(trajectory, func, open_options=open_options)
-
-
-def select_frames(n_frames: int, func: str, *, start=None, stop=None, step=None, frames=None) -> np.ndarray:
-    """Frame indices from ``start/stop/step`` or ``frames`` (not both); raises InvalidInputError if none remain."""
-    idx = check_frames_selection(n_frames, func, start=start, stop=stop, step=step, frames=frames)
-    if len(idx) == 0:
-        raise InvalidInputError(
-            f"The frame selection of {func} is empty (start={start!r}, stop={stop!r}, step={step!r}, "
-            f"frames={'None' if frames is None else 'given'}) for a trajectory of {n_frames} frames."
-        )
-    return idx
-
-
-def match_ids(reference_ids: np.ndarray, frame: Frame, func: str) -> np.ndarray | None:
-    """Rows of ``frame`` holding the particles ``reference_ids``, in that order; None when already aligned.
-
-    Raises InvalidInputError when some reference particle is missing from the frame.
-    """
-    ids = frame.ids
-    if len(ids) == len(reference_ids) and np.array_equal(ids, reference_ids):
-        return None
-    order = np.argsort(ids, kind="stable")
-    pos = np.searchsorted(ids, reference_ids, sorter=order)
-    pos = np.minimum(pos, max(len(ids) - 1, 0))
-    rows = order[pos] if len(ids) else np.zeros(len(reference_ids), np.int64)
-    found = (len(ids) > 0) & (ids[rows] == reference_ids) if len(ids) else np.zeros(len(reference_ids), bool)
-    if not np.all(found):
-        missing = reference_ids[~found]
-        raise InvalidInputError(
-            f"{func} matches particles across frames by their ids, but {len(missing)} particle(s) of the reference "
-            f"frame are missing from frame (step {frame.step}); first missing id: {int(missing[0])}. Give frames that "
-            f"hold every reference particle (readers keep ids stable when solvent is dropped)."
-        )
-    return rows
-
-
-def aligned(frame: Frame, rows: np.ndarray | None):
-    """Positions and box of ``frame`` with rows reordered to the reference order."""
-    if rows is None:
-        return frame.positions, frame.images
-    return frame.positions[rows], (None if frame.images is None else frame.images[rows])
-
 
 # ---------------------------------------------------------------------- execution
 #
@@ -258,7 +112,7 @@ def _init_worker(threads):
 
 
 def _open_spec(spec):
-    from . import io as gio
+    from .. import io as gio
 
     path, fmt, options, indices = spec
     traj = gio.open(path, format=fmt, **options)
@@ -350,7 +204,7 @@ def _chunks(indices: np.ndarray, n_jobs: int, chunk_size: int | None) -> list[np
 START_METHODS = ("forkserver", "spawn")
 #: Modules the fork server imports once for all its workers; the last one loads the D²min kernel (numba import and
 #: LLVM set-up, ~0.5 s of CPU that each worker would otherwise pay on its first frame).
-_PRELOAD = ("numpy", "gelnet._trajectory_analysis", "gelnet.io", "gsd.hoomd", "gelnet.yielding", "gelnet.yielding._preload")
+_PRELOAD = ("numpy", "gelnet.analysis", "gelnet.io", "gsd.hoomd", "gelnet.yielding", "gelnet.yielding._preload")
 
 
 def _mp_context(start_method: str):

@@ -10,6 +10,7 @@ Subpackages (imported on first use, so ``import gelnet`` is cheap):
 - :mod:`gelnet.topology` -- contact networks and bond classes
 - :mod:`gelnet.mechanics` -- potentials, Born and non-affine moduli, minimisation
 - :mod:`gelnet.yielding` -- bond survival, D2min, fabric tensor, stress-strain
+- :mod:`gelnet.analysis` -- multi-frame analyses (FrameAnalysis), the stages and pipeline of :func:`analyze`
 - :mod:`gelnet.sim` -- reference CM-DPD simulation runner
 - :mod:`gelnet.datasets` -- the demo gel, shipped
 """
@@ -23,14 +24,14 @@ from ._version import __version__
 from .box import Box
 from .frame import Frame
 
-__all__ = ["Box", "Frame", "errors", "__version__", "io", "topology", "mechanics", "yielding", "sim", "datasets",
-           "analyze", "analyze_frames", "analyze_many", "Analysis", "distributed_edge_betweenness"]
+__all__ = ["Box", "Frame", "errors", "__version__", "io", "topology", "mechanics", "yielding", "analysis", "sim",
+           "datasets", "analyze", "analyze_frames", "analyze_many", "Analysis", "distributed_edge_betweenness"]
 
-_SUBPACKAGES = {"io", "topology", "mechanics", "yielding", "sim", "cli", "datasets"}
+_SUBPACKAGES = {"io", "topology", "mechanics", "yielding", "analysis", "sim", "cli", "datasets"}
 
 
-_LAZY = {"analyze": "._analyze", "analyze_frames": "._analyze", "analyze_many": "._analyze", "Analysis": "._analyze",
-         "distributed_edge_betweenness": "._analyze"}
+_LAZY = {"analyze": ".analysis", "analyze_frames": ".analysis", "analyze_many": ".analysis", "Analysis": ".analysis",
+         "distributed_edge_betweenness": ".analysis"}
 
 
 def __getattr__(name):

@@ -45,7 +45,7 @@ def warm() -> None:
     import warnings
 
     from . import datasets
-    from ._analyze import analyze
+    from .analysis import analyze
 
     small = fragment(datasets.demo_gel())
     # few, short walks and a small k sweep: the kernels compiled are the same, the work is not

@@ -120,7 +120,7 @@ def analyze_frame(frame, out: Path, *, delta: float, seed, quiet: bool = True, c
 
     Returns the summary dict (also written to ``out/summary.json``).
     """
-    from ._analyze import analyze
+    from .analysis import analyze
 
     a = analyze(frame, classes=ALL_CLASSES if classes is None else classes, delta=delta, seed=seed,
                 mechanics=mechanics, quench=quench, cache=cache, progress=not quiet, cluster_options=cluster_options)
@@ -135,9 +135,9 @@ def _cache_arg(args):
 
 
 def _cmd_analyze(args) -> int:
-    from ._analyze import analyze
+    from .analysis import analyze
 
-    from ._analyze import OUTPUT_FILES
+    from .analysis.study import OUTPUT_FILES
 
     classes = _parse_classes(args.classes)
     out = check_output_dir(Path(args.out), owned=OUTPUT_FILES)
@@ -207,7 +207,7 @@ def _cmd_selftest(args) -> int:
 def _cmd_demo(args) -> int:
     from . import _warmup
 
-    from ._analyze import OUTPUT_FILES
+    from .analysis.study import OUTPUT_FILES
 
     out = Path(args.out)
     if out.exists() and not out.is_dir():

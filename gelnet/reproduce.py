@@ -116,7 +116,7 @@ def reproduce(out, *, scale: str = "reduced", systems=("small", "bimodal", "larg
     Reproduction
     """
     from . import sim
-    from ._analyze import analyze
+    from .analysis import analyze
     from .report import findings
 
     check_choice(scale, "scale", "reproduce", ("reduced", "full"))

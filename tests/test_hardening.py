@@ -169,13 +169,13 @@ def test_write_gsd_follows_the_umask(tmp_path):
 
 
 def test_destination_is_checked_before_any_work(tmp_path, monkeypatch):
-    import gelnet._analyze
+    import gelnet.analysis
     import gelnet.io
 
     def boom(*a, **k):
         raise AssertionError("work started before the destination was checked")
 
-    monkeypatch.setattr(gelnet._analyze, "analyze", boom)
+    monkeypatch.setattr(gelnet.analysis, "analyze", boom)
     monkeypatch.setattr(gelnet.io, "read_frame", boom)
     p = write_plain_gsd(tmp_path / "gel.gsd", [small_frame(3)])
     (tmp_path / "file").write_text("x")

@@ -45,16 +45,16 @@ def test_start_survives_a_missing_interpreter(monkeypatch):
 def test_warm_runs_every_stage(monkeypatch):
     # the side process swallows errors (the real run then compiles for itself): check here that it has none
     calls = {}
-    from gelnet import _analyze
+    from gelnet import analysis
 
-    real = _analyze.analyze
+    real = analysis.analyze
 
     def spy(*args, **kw):
         a = real(*args, **kw)
         calls["analysis"] = a
         return a
 
-    monkeypatch.setattr(_analyze, "analyze", spy)
+    monkeypatch.setattr(analysis, "analyze", spy)
     _warmup.warm()
     a = calls["analysis"]
     assert set(a.timings) >= {"quench", "contacts", "tetrahedra", "ebc", "clusters", "modulus"}

@@ -163,7 +163,7 @@ class Overshoot:
     startup_strain: float = float("nan")
 
 
-def stress_overshoot(
+def stress_overshoot(  # over 120 lines: half is the docstring (the overshoot rule and the start-up transient)
     strain,
     stress=None,
     *,

@@ -1,14 +1,20 @@
-"""The whole study of one gel in one call: :func:`analyze` (and its scale-out helpers).
+"""The whole study of one gel in one call: :func:`analyze`, its scale-out helpers, and its output folder.
 
 ``gelnet.analyze(source)`` reads one frame, builds its contact network and bond table
 (tetrahedra, bipyramids, EBC, clusters and bridges), the paper's summaries (class
 overlaps, Fig. 1e; EBC CCDF per class, Fig. 1f; composition, Fig. 2), the shear modulus
 split by class (Fig. 3) and, for a sheared trajectory, the yielding results (Fig. 4, S1).
-Only what was asked for is computed; the expensive steps (EBC, clusters, modulus, yielding)
-are cached on disk (:mod:`gelnet._cache`), so a second call is instant and identical.
+Only what was asked for is computed: :func:`stages_for` lists the stages
+(:mod:`gelnet.analysis._stages`) and a :class:`~gelnet.analysis.pipeline.Pipeline` runs them; the
+expensive ones (EBC, clusters, modulus, yielding) are cached on disk (:mod:`gelnet._cache`), so a
+second call is instant and identical.
 
-Scale-out: :func:`analyze_frames` (many frames of one trajectory, through the frame backends
-of :mod:`gelnet.analysis.base`), :func:`analyze_many` (many trajectories) and
+:meth:`Analysis.write` writes the output folder and :meth:`Analysis.read` reads it back (one
+definition of its files: :data:`TABLES`, :data:`OUTPUT_FILES`); ``gelnet report`` reads folders
+through it.
+
+Scale-out: :func:`analyze_frames` (many frames of one trajectory, a
+:class:`~gelnet.analysis.FrameAnalysis`), :func:`analyze_many` (many trajectories) and
 :func:`distributed_edge_betweenness` (one large graph's EBC split by sources over dask workers).
 """
 
@@ -17,7 +23,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
-import time
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,23 +30,34 @@ from typing import Any
 
 import numpy as np
 
-from ._atomic import atomic_directory, check_output_dir, write_table, write_text
-from ._cache import Cache, file_digest, frame_digest, resolve_cache
-from ._validation import check_choice, check_float, check_int
-from .classes import FIGURE_CLASSES, figure_columns
-from ._version import __version__
-from .errors import FrameIndexError, InvalidInputError, MissingDependencyError
-from .frame import Frame
+from .._atomic import atomic_directory, check_manifest, check_output_dir, write_table, write_text
+from .._cache import file_digest, resolve_cache
+from .._validation import check_choice, check_float, check_int
+from .._version import __version__
+from ..classes import FIGURE_CLASSES
+from ..errors import CorruptFileError, FrameIndexError, InvalidInputError, MissingDependencyError, MissingFileError
+from ..frame import Frame
+from ._stages import (YIELD_TABLES, ClusterParams, ClustersStage, ContactsStage, EbcParams, EbcStage, ModulusStage,
+                      PotentialParams, QuenchStage, ReadStage, TableParams, TableStage, YieldingParams, YieldingStage)
+from .base import FrameAnalysis
+from .pipeline import Context, Pipeline
+from .stage import Stage
 
-__all__ = ["Analysis", "analyze", "analyze_frames", "analyze_many", "distributed_edge_betweenness", "CLASSES"]
+__all__ = ["Analysis", "SavedAnalysis", "analyze", "analyze_frames", "analyze_many", "distributed_edge_betweenness",
+           "stages_for", "CLASSES", "TABLES", "OUTPUT_FILES"]
 
 CLASSES = ("tetrahedra", "bipyramids", "ebc", "bridges")
+#: The tables behind the figures (one CSV each in the output folder), after the bond table.
+FIGURE_TABLES = ("overlaps", "composition", "ebc_ccdf", "modulus_by_class")
+#: Every table of an output folder, by name (``NAME.csv``; the bond table is also ``bonds.parquet``).
+TABLES = ("bonds", *FIGURE_TABLES, *YIELD_TABLES)
 #: Names of the files :meth:`Analysis.write` may write (an earlier output holding only these is replaced).
-OUTPUT_FILES = ("bonds.csv", "bonds.parquet", "summary.json", "labels.gsd", "overlaps.csv", "composition.csv",
-                "ebc_ccdf.csv", "modulus_by_class.csv", "survival.csv", "d2min.csv", "fabric.csv", "bond_strain.csv",
-                "stress.csv")
+OUTPUT_FILES = ("bonds.csv", "bonds.parquet", "summary.json", "labels.gsd",
+                *(f"{name}.csv" for name in (*FIGURE_TABLES, *YIELD_TABLES)))
 _COLUMN_ORDER = ("i", "j", "kind", "h", "in_tetrahedron", "in_bipyramid", "ebc", "high_ebc", "cluster_i", "cluster_j",
-                 "bridge", "bridge_confidence", "G_A", "G_NA")
+                 "bridge", "bridge_confidence")
+#: Columns the modulus adds after the others.
+_MODULUS_COLUMNS = ("G_A", "G_NA")
 
 
 # ---------------------------------------------------------------------------- result
@@ -131,7 +147,7 @@ class Analysis:
 
     def particle_labels(self) -> dict:
         """Per-particle labels for OVITO: degree, cluster, and whether a particle touches each bond class."""
-        from .topology import class_masks
+        from ..topology import class_masks
 
         net = self.network
         n = net.n_particles
@@ -234,14 +250,12 @@ class Analysis:
                     names.append("bonds.parquet")
                 except ImportError as exc:  # pyarrow missing
                     warnings.warn(f"bonds.parquet not written: {exc}", stacklevel=2)
-            tables = {"overlaps": self.overlaps, "composition": self.composition, "ebc_ccdf": self.ebc_ccdf,
-                      "modulus_by_class": self.modulus_by_class, **self.yielding}
-            for name, df in tables.items():
-                if df is not None:
+            for name, df in self.tables().items():
+                if name != "bonds":
                     write_table(df, tmp / f"{name}.csv")
                     names.append(f"{name}.csv")
             if gsd:
-                from .io import write_gsd
+                from ..io import write_gsd
 
                 write_gsd(tmp / "labels.gsd", self.frame, particle_properties=self.particle_labels(),
                           bond_properties=self.bond_table.drop(columns=["i", "j"]), network=self.network)
@@ -249,6 +263,49 @@ class Analysis:
             write_text(tmp / "summary.json", json.dumps(self.to_dict(), indent=2, default=str))
             names.append("summary.json")
         return {n: out / n for n in names}
+
+    def tables(self) -> dict:
+        """Name -> DataFrame of every table this analysis has (the bond table as "bonds"; see :data:`TABLES`)."""
+        tables = {"bonds": self.bond_table, "overlaps": self.overlaps, "composition": self.composition,
+                  "ebc_ccdf": self.ebc_ccdf, "modulus_by_class": self.modulus_by_class, **self.yielding}
+        return {k: v for k, v in tables.items() if v is not None}
+
+    @staticmethod
+    def read(path) -> "SavedAnalysis":
+        """Read an output folder written by :meth:`write` (``gelnet analyze --out``): its summary and tables.
+
+        Returns a :class:`SavedAnalysis` (the folder holds the summary and the tables, not the frame and network).
+
+        Raises
+        ------
+        MissingFileError
+            (a FileNotFoundError) ``path`` does not exist.
+        InvalidInputError
+            ``path`` is not a directory with a summary.json.
+        CorruptFileError
+            The folder's ``manifest.json`` does not match its files (an incomplete or modified output), or
+            summary.json is damaged.
+        """
+        import pandas as pd
+
+        p = Path(path)
+        if not p.exists():
+            raise MissingFileError(f"No such analysis directory: '{p}'. Run `gelnet analyze TRAJ --out {p}` first.")
+        if not p.is_dir() or not (p / "summary.json").is_file():
+            raise InvalidInputError(
+                f"'{p}' is not a gelnet analyze output directory (no summary.json); run `gelnet analyze TRAJ --out {p}` first."
+            )
+        check_manifest(p)
+        try:
+            summary = json.loads((p / "summary.json").read_text())
+        except (ValueError, UnicodeDecodeError) as exc:
+            raise CorruptFileError(f"'{p / 'summary.json'}' is damaged ({exc}). Rerun gelnet analyze with --out {p}.") from None
+        tables = {}
+        for name in TABLES:
+            f = p / f"{name}.csv"
+            if f.is_file():
+                tables[name] = pd.read_csv(f)
+        return SavedAnalysis(summary, tables, p)
 
     def __repr__(self) -> str:
         return (f"Analysis(source={self.source!r}, frame={self.frame_index}, n_particles={self.frame.n_particles}, "
@@ -266,41 +323,33 @@ def _jsonable(obj):
     return json.loads(json.dumps(obj, default=str))
 
 
-# ---------------------------------------------------------------------------- cache <-> tables
-def _df_to_arrays(df, prefix: str) -> dict:
-    out = {}
-    for c in df.columns:
-        s = df[c]
-        if str(s.dtype) in ("category", "object", "string", "str"):
-            out[f"{prefix}:s:{c}"] = s.astype(str).to_numpy().astype(str)
-        else:
-            out[f"{prefix}:n:{c}"] = s.to_numpy()
-    out[f"{prefix}:__order__"] = np.array([str(c) for c in df.columns])
-    return out
+@dataclass(frozen=True, eq=False)
+class SavedAnalysis:
+    """An output folder of :meth:`Analysis.write`, read back by :meth:`Analysis.read`.
 
+    Attributes
+    ----------
+    summary : dict
+        summary.json (:meth:`Analysis.to_dict`).
+    tables : dict
+        Name -> DataFrame for each table of :data:`TABLES` in the folder (read from its CSV).
+    path : Path
+    """
 
-def _arrays_to_df(arrays: dict, prefix: str):
-    import pandas as pd
-
-    order = [str(c) for c in arrays[f"{prefix}:__order__"]]
-    cols = {}
-    for c in order:
-        if f"{prefix}:s:{c}" in arrays:
-            cols[c] = arrays[f"{prefix}:s:{c}"].astype(object)
-        else:
-            cols[c] = arrays[f"{prefix}:n:{c}"]
-    return pd.DataFrame(cols, columns=order)
+    summary: dict
+    tables: dict = field(repr=False)
+    path: Path | None = None
 
 
 # ---------------------------------------------------------------------------- inputs
 def _resolve_source(source, func, open_options):
     """(FrameSource or None, frames list or None, description, file digest or None)."""
-    from .analysis.base import as_source
+    from .base import as_source
 
     if isinstance(source, Frame):
         return None, [source], "<Frame>", None
     if isinstance(source, (str, os.PathLike)):
-        from .io._registry import check_input_file
+        from ..io._registry import check_input_file
 
         p = Path(source)
         check_input_file(p)
@@ -337,71 +386,8 @@ def _check_classes(classes, func):
     return tuple(c for c in CLASSES if c in classes)
 
 
-# ---------------------------------------------------------------------------- steps
-class _Stages:
-    def __init__(self, progress, total, desc):
-        self.timings = {}
-        self.cached = {}
-        self.bar = None
-        if progress:
-            from tqdm.auto import tqdm
 
-            self.bar = tqdm(total=total, desc=desc, unit="step")
-
-    def done(self, name, t0, cached=None):
-        self.timings[name] = time.perf_counter() - t0
-        if cached is not None:
-            self.cached[name] = bool(cached)
-        if self.bar is not None:
-            self.bar.set_postfix_str(name)
-            self.bar.update(1)
-
-    def close(self):
-        if self.bar is not None:
-            self.bar.close()
-
-
-#: The clustering preset of :func:`analyze` when ``cluster_options`` names none (docs/clusters.md, "Calibration").
-ANALYZE_PRESET = "calibrated"
-
-
-def _cluster_labels(net, cache, digest, seed, cluster_options, progress, delta):
-    """Cluster labels (cached for int seeds); returns labels, info dict, cached flag, notes.
-
-    ``info`` records what made the bridges: preset, method, seeds, k, k_bic, the BIC curve and, with several seeds,
-    the seed agreement; ``info["bridge_confidence"]`` is the per-bond agreement (None with one seed)."""
-    from .topology import clusters
-
-    opts = dict(cluster_options or {})
-    opts.setdefault("preset", ANALYZE_PRESET)
-    cacheable = isinstance(seed, (int, np.integer)) and not isinstance(seed, bool)
-    key = cache.key("clusters", input=digest, params={"delta": delta, "seed": int(seed) if cacheable else None,
-                                                       "options": opts, "version": 2})
-    hit = cache.get(key, check=lambda a: a["labels"].shape == (net.n_particles,) and
-                    all(n in a for n in ("k", "k_bic", "bic", "notes", "meta", "confidence"))) if cacheable else None
-    if hit is not None:
-        info = {"k": int(hit["k"]), "k_bic": int(hit["k_bic"]), "bic": hit["bic"].tolist(),
-                **json.loads(str(hit["meta"]))}
-        conf = hit["confidence"]
-        info["bridge_confidence"] = conf if len(conf) else None
-        return hit["labels"], info, True, [str(s) for s in hit["notes"]]
-    res = clusters(net, seed=seed, progress=progress, **opts)
-    bic = res.bic_curve
-    meta = {"preset": str(opts["preset"]), "method": str(res.params.get("method", "gmm")),
-            "n_seeds": int(res.params.get("n_seeds", 1)),
-            "seed_agreement": None if res.seed_ari is None else float(res.seed_agreement),
-            "mean_particle_agreement": None if res.agreement is None else float(np.nanmean(res.agreement)),
-            "options": {k: v for k, v in opts.items() if isinstance(v, (int, float, str, bool))}}
-    info = {"k": int(res.k), "k_bic": int(res.k_bic), "bic": bic.tolist(), **meta,
-            "bridge_confidence": res.bridge_agreement}
-    if cacheable:
-        conf = np.zeros(0) if res.bridge_agreement is None else res.bridge_agreement
-        cache.put(key, {"labels": res.labels, "k": res.k, "k_bic": res.k_bic, "bic": bic.reshape(-1, 2),
-                        "notes": np.array(list(res.notes), dtype=str), "meta": np.array(json.dumps(meta)),
-                        "confidence": conf})
-    return res.labels, info, False, list(res.notes)
-
-
+# ---------------------------------------------------------------------------- EBC over dask workers
 def distributed_edge_betweenness(
     network,
     *,
@@ -444,7 +430,7 @@ def distributed_edge_betweenness(
     Cost: the same O(N n_bonds) work as the exact EBC, divided over the workers, plus
     shipping the network (O(N + n_bonds)) once per worker.
     """
-    from .topology import edge_betweenness
+    from ..topology import edge_betweenness
 
     func = "distributed_edge_betweenness"
     check_choice(backend, "backend", func, ("dask", "serial"))
@@ -483,8 +469,9 @@ def distributed_edge_betweenness(
     return out
 
 
+
 # ---------------------------------------------------------------------------- analyze
-def analyze(
+def analyze(  # over 120 lines: the docstring documents 22 parameters; the body is a short composition
     source,
     *,
     frame: int = -1,
@@ -604,8 +591,6 @@ def analyze(
     >>> a.modulus_by_class[["class", "G_A_rel", "G_NA_rel"]]                       # doctest: +SKIP
     """
     func = "analyze"
-    from . import topology
-
     classes = _check_classes(classes, func)
     delta = check_float(delta, "delta", func, low=0.0, low_inclusive=False)
     fraction = check_float(fraction, "fraction", func, low=0.0, high=1.0)
@@ -614,359 +599,123 @@ def analyze(
     store = resolve_cache(cache, func)
     if reference is not None:
         yielding = True
+    quench = bool(quench and not yielding)  # with yielding the trajectory is analysed as recorded
     src, frames, desc, fdigest = _resolve_source(source, func, open_options)
-    t_total = time.perf_counter()
-    stages = _Stages(progress, 2 + len(classes) + bool(mechanics) + bool(yielding) + bool(quench and not yielding), "analyze")
-    notes: list[str] = []
-    unavailable: dict = {}
     try:
         n_frames = len(src) if src is not None else len(frames)
         what = f"'{desc}'" if src is not None else "the input"
         if n_frames == 0:
             raise FrameIndexError(f"{func}: {what} has no frames.")
         if yielding:
-            ref = _check_index(0 if reference is None else reference, n_frames, "reference", func, what)
-            k = ref
+            k = _check_index(0 if reference is None else reference, n_frames, "reference", func, what)
         else:
             k = _check_index(frame, n_frames, "frame", func, what)
-        t0 = time.perf_counter()
-        fr = src[k] if src is not None else frames[k]
-        age = _gel_age(source, src, k, delta, notes) if src is not None and k > 0 else None
-        stages.done("read", t0)
-
-        if quench and not yielding:
-            t0 = time.perf_counter()
-            fr, qnote, qhit = _quench(fr, potential, store)
-            notes.append(qnote)
-            stages.done("quench", t0, qhit)
-
-        t0 = time.perf_counter()
-        net = topology.contact_network(fr, delta=delta)
-        digest = frame_digest(fr)
-        stages.done("contacts", t0)
-
-        cheap = tuple(c for c in classes if c in ("tetrahedra", "bipyramids"))
-        t0 = time.perf_counter()
-        table = topology.bond_table(net, classes=cheap, seed=None)
-        stages.done("tetrahedra" if cheap else "table", t0)
-
-        if "ebc" in classes:
-            t0 = time.perf_counter()
-            cacheable = ebc_k is None or (isinstance(seed, (int, np.integer)) and not isinstance(seed, bool))
-            key = store.key("ebc", input=digest, params={"delta": delta, "k": ebc_k,
-                                                         "seed": None if ebc_k is None else int(seed) if cacheable else None})
-            hit = store.get(key, check=lambda a: a["raw"].shape == (net.n_bonds,)
-                            and bool(np.all(np.isfinite(a["raw"])))) if cacheable else None
-            if hit is not None:
-                raw = hit["raw"]
-            else:
-                if ebc_backend == "dask" and ebc_k is None:
-                    raw = distributed_edge_betweenness(net, chunks=ebc_chunks)
-                else:
-                    raw = topology.edge_betweenness(net, k=ebc_k, seed=seed)
-                if cacheable:
-                    store.put(key, {"raw": raw})
-            b = raw / net.n_bonds if net.n_bonds else raw.copy()
-            table["ebc"] = b
-            table["high_ebc"] = topology.top_fraction(b, fraction)
-            stages.done("ebc", t0, hit is not None)
-
-        cluster_info = None
-        if "bridges" in classes:
-            t0 = time.perf_counter()
-            if not (hasattr(topology, "clusters") and hasattr(topology, "bridges")):
-                unavailable["bridges"] = "gelnet.topology.clusters/bridges are not available in this installation"
-                stages.done("clusters", t0)
-            else:
-                with warnings.catch_warnings(record=True) as caught:
-                    warnings.simplefilter("always")
-                    labels, cluster_info, hit, cnotes = _cluster_labels(net, store, digest, seed, cluster_options,
-                                                                        progress, delta)
-                notes += cnotes + [f"clusters: {w.message}" for w in caught]
-                labels = np.asarray(labels)
-                table["cluster_i"] = labels[net.i]
-                table["cluster_j"] = labels[net.j]
-                import pandas as pd
-
-                table["bridge"] = pd.Categorical(np.asarray(topology.bridges(net, labels)),
-                                                 categories=["none", "SB", "MB"])
-                conf = cluster_info.pop("bridge_confidence", None)
-                table["bridge_confidence"] = np.full(net.n_bonds, np.nan) if conf is None else np.asarray(conf, float)
-                stages.done("clusters", t0, hit)
-
-        table = table[[c for c in _COLUMN_ORDER if c in table] + [c for c in table if c not in _COLUMN_ORDER]]
-
-        modulus = by_class = None
-        if mechanics:
-            t0 = time.perf_counter()
-            modulus, per_bond, by_class, hit, mnotes, reason = _modulus(fr, net, table, potential, store, digest,
-                                                                         delta)
-            notes += mnotes
-            if reason is not None:
-                unavailable["mechanics"] = reason
-            else:
-                table["G_A"] = per_bond[0]
-                table["G_NA"] = per_bond[1]
-            stages.done("modulus", t0, hit)
-
-        import pandas as pd
-
-        masks = topology.class_masks(table)
-        overlaps = topology.class_overlaps(table)
-        composition = topology.class_composition(table)
-        ccdf_df = None
-        if "ebc" in table:
-            want = {k2: m for k2, m in masks.items() if k2 in ("all", *FIGURE_CLASSES, "other")}
-            ccdf_df = topology.ccdf(table["ebc"].to_numpy(), want)
-
-        ydict, overshoot = {}, None
-        if yielding:
-            t0 = time.perf_counter()
-            # the yielding functions open (and close) their own view of the source
-            frames_src = frames if src is None else source
-            if yield_threshold is None:
-                yield_threshold, origin = _scene_break_threshold(source, delta)
-            else:
-                yield_threshold = check_float(yield_threshold, "yield_threshold", func, low=0.0, low_inclusive=False)
-                origin = "given"
-            notes.append(f"yielding: bond-break threshold h > {yield_threshold:g} ({origin})")
-            ydict, overshoot, yhit, ynotes, yun = _yielding(
-                frames_src, n_frames, k, net, table, fr, fdigest, store, d2min_cutoff, yield_frames, backend, n_jobs,
-                progress, delta, classes, yield_threshold)
-            notes += ynotes
-            unavailable.update(yun)
-            stages.done("yielding", t0, yhit)
+        ctx = Context(source=source, src=src, frames=frames, description=desc, file_digest=fdigest, n_frames=n_frames,
+                      index=k, cache=store, delta=delta, seed=seed, progress=progress)
+        stages = stages_for(classes, mechanics=mechanics, potential=potential, quench=quench, yielding=yielding,
+                            fraction=fraction, ebc_k=ebc_k, ebc_backend=ebc_backend, ebc_chunks=ebc_chunks,
+                            cluster_options=cluster_options, d2min_cutoff=d2min_cutoff, yield_frames=yield_frames,
+                            yield_threshold=yield_threshold, backend=backend, n_jobs=n_jobs)
+        Pipeline(stages, progress=progress, desc=func).run(ctx)
     finally:
-        stages.close()
         if src is not None:
             src.close()
-    params = {"frame": k, "classes": list(classes), "mechanics": bool(mechanics), "quench": bool(quench and not yielding),
+    params = {"frame": k, "classes": list(classes), "mechanics": bool(mechanics), "quench": quench,
               "reference": k if yielding else None,
               "yielding": bool(yielding), "seed": seed if not isinstance(seed, np.random.Generator) else "Generator",
               "delta": delta, "fraction": fraction, "ebc_k": ebc_k, "cluster_options": cluster_options or {},
-              "yield_threshold": yield_threshold if yielding else None,
+              "yield_threshold": ctx.results.get("yield_threshold") if yielding else None,
               "potential": repr(potential) if potential is not None else "Morse()",
               "cache": str(store.path) if store.enabled else None}
-    del t_total
-    return Analysis(
-        bond_table=table, overlaps=overlaps, composition=composition, ebc_ccdf=ccdf_df, modulus=modulus,
-        modulus_by_class=by_class, clusters=cluster_info, yielding=ydict, overshoot=overshoot,
-        unavailable=unavailable, frame=fr, network=net, frame_index=k, source=desc, params=params,
-        timings=stages.timings, cached=stages.cached, notes=tuple(notes), age=age,
-    )
+    return _analysis(ctx, params)
 
 
-def _quench(fr, potential, store):
-    """The energy-minimised frame (cached by frame content and potential) and a note on the minimum."""
-    from .mechanics import Morse, minimize
+def stages_for(classes=CLASSES, *, mechanics: bool = True, potential=None, quench: bool = False,
+               yielding: bool = False, fraction: float = 0.1, ebc_k: int | None = None, ebc_backend: str = "local",
+               ebc_chunks: int | None = None, cluster_options: dict | None = None, d2min_cutoff: float | None = None,
+               yield_frames=None, yield_threshold: float | None = None, backend: str = "serial",
+               n_jobs: int | None = None) -> list[Stage]:
+    """The stages :func:`analyze` runs for these options, in order (parameters as for :func:`analyze`).
 
-    pot = Morse() if potential is None else potential
-    key = store.key("quench", input=frame_digest(fr), params={"potential": pot})
-    hit = store.get(key, check=lambda a: a["positions"].shape == fr.positions.shape and "note" in a
-                    and bool(np.all(np.isfinite(a["positions"]))))
-    if hit is not None:
-        return fr.replace(positions=hit["positions"]), str(hit["note"]), True
-    res = minimize(fr, potential=pot)
-    note = (
-        f"quenched with {pot!r}: max force {res.max_force:.3g} after {res.n_steps} FIRE and {res.n_newton} Newton steps, "
-        f"{res.n_negative} negative Hessian eigenvalues"
-    )
-    out = res.frame.replace(images=None) if fr.images is None else res.frame
-    store.put(key, {"positions": np.array(out.positions), "note": note})
-    return out, note, False
-
-
-def _modulus(fr, net, table, potential, store, digest, delta):
-    """(totals dict, (G_A, G_NA) per bond, by_class table, cached, notes, unavailable reason)."""
-    try:
-        from .mechanics import Morse, ShearModulus, shear_modulus
-        from .mechanics._modulus import ModulusDiagnostics
-    except ImportError as exc:
-        return None, None, None, False, [], f"gelnet.mechanics is not available: {exc}"
-    import pandas as pd
-
-    pot = Morse() if potential is None else potential
-    key = store.key("modulus", input=digest, params={"delta": delta, "potential": pot})
-
-    def fits(a):
-        pb = _arrays_to_df(a, "per_bond")
-        return (len(pb) == net.n_bonds and a["displacement"].shape[0] == fr.n_particles and "notes" in a
-                and all(f"diag:{f.name}" in a for f in dataclasses.fields(ModulusDiagnostics))
-                and all(n in a for n in ("G_A", "G_NA", "G", "sigma_yy", "G_A_full", "G_full", "volume", "xi")))
-
-    hit = store.get(key, check=fits)
-    notes = []
-    if hit is not None:
-        per_bond = _arrays_to_df(hit, "per_bond")
-        diag_fields = [f.name for f in dataclasses.fields(ModulusDiagnostics)]
-        diag = ModulusDiagnostics(**{f: hit[f"diag:{f}"].item() for f in diag_fields})
-        res = ShearModulus(*(float(hit[n]) for n in ("G_A", "G_NA", "G", "sigma_yy", "G_A_full", "G_full")),
-                           per_bond=per_bond, displacement=hit["displacement"], xi=hit["xi"],
-                           volume=float(hit["volume"]), diagnostics=diag)
-        notes = [str(s) for s in hit["notes"]]
-    else:
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            res = shear_modulus(fr, potential=pot, network=net)
-        notes = [f"modulus: {w.message}" for w in caught]
-        arrays = {n: getattr(res, n) for n in ("G_A", "G_NA", "G", "sigma_yy", "G_A_full", "G_full", "volume")}
-        arrays.update(_df_to_arrays(res.per_bond, "per_bond"))
-        arrays.update(displacement=res.displacement, xi=res.xi, notes=np.array(notes, dtype=str))
-        for f in dataclasses.fields(res.diagnostics):
-            v = getattr(res.diagnostics, f.name)
-            arrays[f"diag:{f.name}"] = np.array(-1 if v is None and f.name == "n_zero_modes" else v)
-        store.put(key, arrays)
-    pb = res.per_bond
-    if not (np.array_equal(pb["i"].to_numpy(), net.i) and np.array_equal(pb["j"].to_numpy(), net.j)):
-        return None, None, None, hit is not None, notes, "shear_modulus returned bonds in another order than the network"
-    by_class = None
-    class_cols = [c for c in ("in_tetrahedron", "high_ebc", "bridge") if c in table]
-    if class_cols:
-        by_class = res.by_class(table, normalize="tetrahedra" if "in_tetrahedron" in table else None)
-    d = res.diagnostics
-    totals = {"G_A": res.G_A, "G_NA": res.G_NA, "G": res.G, "sigma_yy": res.sigma_yy, "G_A_full": res.G_A_full,
-              "G_full": res.G_full, "solver": d.solver, "residual": float(d.residual), "max_force": float(d.max_force),
-              "n_dangling": int(d.n_dangling)}
-    totals = {k: (float(v) if isinstance(v, (float, np.floating)) else v) for k, v in totals.items()}
-    _ = pd
-    return totals, (pb["G_A"].to_numpy(), pb["G_NA"].to_numpy()), by_class, hit is not None, notes, None
-
-
-_YIELD_TABLES = ("survival", "d2min", "fabric", "bond_strain", "stress")
-
-
-def _scene_file(source):
-    """The ``scene.toml`` that ``gelnet simulate`` writes beside its trajectory, or None."""
-    path = getattr(source, "path", source)
-    if isinstance(path, (str, os.PathLike)):
-        scene_file = Path(path).parent / "scene.toml"
-        if scene_file.is_file():
-            return scene_file
-    return None
-
-
-def _gel_age(source, src, k, delta, notes):
-    """Age of the gel at frame k in units of its percolation time (frames 0..k), or None if it has not percolated."""
-    from .topology import percolation_time
-
-    origin, why = None, "the first frame's time"
-    scene_file = _scene_file(source)
-    if scene_file is not None:
-        try:
-            from .sim import Scene
-
-            origin = float(Scene.from_toml(scene_file).protocol.equilibrate)
-            why = f"the end of equilibration in {scene_file}"
-        except Exception as exc:  # a damaged or foreign scene file: say so and fall back
-            notes.append(f"age: {scene_file} could not be read ({exc}); time counted from the first frame")
-    p = percolation_time(src, delta=delta, stop=k + 1, origin=origin)
-    t = float(p.table["time"].iloc[-1]) - p.origin
-    if not p.found:
-        notes.append(f"age: the trajectory does not percolate (3-D) up to frame {k} (age {t:g} from {why})")
-        return None
-    return {"percolation_time": p.time, "stable_time": p.stable_time, "origin": p.origin, "origin_from": why,
-            "age": t, "age_over_percolation": t / p.time if p.time > 0 else float("inf"),
-            "frames": int(len(p.table))}
-
-
-def _scene_break_threshold(source, delta):
-    """(threshold, origin): 3/κ of the shear stage of the scene beside a simulated trajectory, else ``delta``.
-
-    ``gelnet simulate`` writes ``scene.toml`` beside ``trajectory.gsd``; its shear stage's κ (or the
-    gelation κ when the shear keeps it) sets the range of the potential the bonds were sheared with.
+    read, [quench], contacts, the bond table ("tetrahedra" with the cheap classes), [ebc], [clusters],
+    [modulus], [yielding].
     """
-    scene_file = _scene_file(source)
-    if scene_file is not None:
-        try:
-            from .sim import Scene
+    cheap = tuple(c for c in classes if c in ("tetrahedra", "bipyramids"))
+    stages: list[Stage] = [ReadStage()]
+    if quench:
+        stages.append(QuenchStage(PotentialParams(potential)))
+    stages += [ContactsStage(), TableStage(TableParams(cheap))]
+    if "ebc" in classes:
+        stages.append(EbcStage(EbcParams(fraction=fraction, k=ebc_k, backend=ebc_backend, chunks=ebc_chunks)))
+    if "bridges" in classes:
+        stages.append(ClustersStage(ClusterParams(cluster_options)))
+    if mechanics:
+        stages.append(ModulusStage(PotentialParams(potential)))
+    if yielding:
+        stages.append(YieldingStage(YieldingParams(classes=tuple(classes), d2min_cutoff=d2min_cutoff,
+                                                   frames=yield_frames, threshold=yield_threshold, backend=backend,
+                                                   n_jobs=n_jobs)))
+    return stages
 
-            scene = Scene.from_toml(scene_file)
-        except Exception as exc:  # a damaged or foreign scene file: say so and fall back
-            return delta, f"the contact delta; {scene_file} could not be read: {exc}"
-        shear = scene.protocol.shear
-        if shear is not None:
-            kappa = shear.kappa if shear.kappa else scene.interactions.kappa
-            return 3.0 / kappa, f"3/kappa of the shear stage in {scene_file}, kappa = {kappa:g}"
-    return delta, "the contact delta: no scene with a shear stage beside the trajectory"
+
+def _ordered(table):
+    """The bond table's columns in the order of the outputs: the class columns, any others, then the modulus split."""
+    first = [c for c in _COLUMN_ORDER if c in table]
+    last = [c for c in _MODULUS_COLUMNS if c in table]
+    return table[first + [c for c in table if c not in first and c not in last] + last]
 
 
-def _yielding(src, n_frames, ref, net, table, fr, fdigest, store, d2min_cutoff, yield_frames, backend, n_jobs,
-              progress, delta, classes, threshold):
-    """Yielding tables; returns (dict, overshoot, cached, notes, unavailable)."""
-    unavailable = {}
-    notes = []
-    try:
-        from . import yielding as Y
-    except ImportError as exc:
-        return {}, None, False, [], {"yielding": f"gelnet.yielding is not available: {exc}"}
-    if yield_frames is None:
-        idx = np.arange(ref, n_frames)
-    else:
-        idx = np.asarray(yield_frames, dtype=np.int64)
-        idx = np.where(idx < 0, idx + n_frames, idx)
-        if idx.size == 0 or idx.min() < 0 or idx.max() >= n_frames:
-            raise FrameIndexError(f"The 'yield_frames' parameter of analyze must index the {n_frames} frames.")
-    if d2min_cutoff is None:
-        d2min_cutoff = 5.0 * float(np.median(fr.radii))
-    cls_table = table[[c for c in ("i", "j", *figure_columns()) if c in table]]
-    if cls_table.shape[1] == 2:
-        cls_table = None
-    key = None
-    if fdigest is not None:
-        key = store.key("yielding", input=fdigest, params={"ref": ref, "frames": idx, "delta": delta,
-                                                           "threshold": threshold,
-                                                           "cutoff": d2min_cutoff, "classes": list(classes),
-                                                           "table": frame_digest(fr) + str(
-                                                               [] if cls_table is None else
-                                                               [cls_table[c].astype(str).tolist() for c in cls_table])})
-        hit = store.get(key, check=lambda a: [_arrays_to_df(a, n) for n in _YIELD_TABLES if f"{n}:__order__" in a]
-                        is not None and "unavailable" in a and "notes" in a)
-        if hit is not None:
-            out = {n: _arrays_to_df(hit, n) for n in _YIELD_TABLES if f"{n}:__order__" in hit}
-            over = json.loads(str(hit["overshoot"])) if "overshoot" in hit else None
-            un = json.loads(str(hit["unavailable"]))
-            return out, over, True, [str(s) for s in hit["notes"]], un
-    common = dict(reference=ref, network=net, frames=idx, backend=backend, n_jobs=n_jobs, progress=progress)
-    out = {}
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        out["survival"] = Y.bond_survival(src, classes=cls_table, threshold=threshold, **common)
-        out["d2min"] = Y.d2min_series(src, cutoff=d2min_cutoff, classes=cls_table, **common).table
-        out["fabric"] = Y.bond_orientation(src, classes=cls_table, **common)
-        out["bond_strain"] = Y.bond_strain(src, classes=cls_table, **common)
-        overshoot = None
-        try:
-            stress = Y.shear_stress(src, frames=idx)
-            ref_strain = float(Y.shear_stress(src, frames=[ref])["strain"].iloc[0]) if ref not in idx else \
-                float(stress["strain"].to_numpy()[list(idx).index(ref)])
-            stress = stress.assign(strain=stress["strain"] - ref_strain)
-            out["stress"] = stress
-            if len(stress) >= 5:
-                o = Y.stress_overshoot(stress["strain"].to_numpy(), stress["stress"].to_numpy())
-                overshoot = {"found": bool(o.found), "strain": float(o.strain), "stress": float(o.stress),
-                             "index": int(o.index), "drop": float(o.drop), "startup_strain": float(o.startup_strain)}
-                if o.startup_index >= 0:
-                    notes.append(f"yielding: the stress maximum at strain {o.startup_strain:.3g} is a start-up "
-                                 "transient (it decays and the stress rises again to the overshoot); set aside")
-        except InvalidInputError as exc:
-            unavailable["stress"] = f"no stress-strain: {exc}"
-    notes += [f"yielding: {w.message}" for w in caught]
-    if key is not None:
-        arrays = {}
-        for n, df in out.items():
-            arrays.update(_df_to_arrays(df, n))
-        if overshoot is not None:
-            arrays["overshoot"] = np.array(json.dumps(overshoot))
-        arrays["unavailable"] = np.array(json.dumps(unavailable))
-        arrays["notes"] = np.array(notes, dtype=str)
-        store.put(key, arrays)
-    return out, overshoot, False, notes, unavailable
+def _analysis(ctx: Context, params: dict) -> Analysis:
+    """The :class:`Analysis` of a finished pipeline: the bond table in output order and the paper's summaries."""
+    from ..topology import ccdf, class_composition, class_masks, class_overlaps
+
+    table = _ordered(ctx.table)
+    masks = class_masks(table)
+    ccdf_df = None
+    if "ebc" in table:
+        want = {k2: m for k2, m in masks.items() if k2 in ("all", *FIGURE_CLASSES, "other")}
+        ccdf_df = ccdf(table["ebc"].to_numpy(), want)
+    r = ctx.results
+    return Analysis(
+        bond_table=table, overlaps=class_overlaps(table), composition=class_composition(table), ebc_ccdf=ccdf_df,
+        modulus=r.get("modulus"), modulus_by_class=r.get("modulus_by_class"), clusters=r.get("clusters"),
+        yielding=r.get("yielding", {}), overshoot=r.get("overshoot"), unavailable=ctx.unavailable, frame=ctx.frame,
+        network=ctx.network, frame_index=ctx.index, source=ctx.description, params=params, timings=ctx.timings,
+        cached=ctx.cached, notes=tuple(ctx.notes), age=r.get("age"),
+    )
 
 
 # ---------------------------------------------------------------------------- scale-out
-def _analyze_worker(frame: Frame, ctx: dict, k: int):
-    a = analyze(frame, **ctx["options"])
-    return dataclasses.replace(a, frame_index=int(k), source=ctx["source"])
+class AnalyzeFrames(FrameAnalysis):
+    """:func:`analyze` of each selected frame on its own, as a :class:`~gelnet.analysis.FrameAnalysis`.
+
+    ``results`` is the list of :class:`Analysis`, in frame order. One frame per task (a frame's analysis
+    takes seconds, far more than a task's overhead).
+    """
+
+    func = "analyze_frames"
+    chunk_size = 1
+
+    def __init__(self, source, *, open_options: dict | None = None, **options):
+        func = self.func
+        for bad in ("frame", "reference", "yielding"):
+            if bad in options:
+                raise InvalidInputError(f"{func} analyses every selected frame on its own; it takes no {bad!r} option.")
+        _check_classes(options.get("classes", CLASSES), func)
+        if options.get("cache", True) is True:
+            options["cache"] = str(resolve_cache(True, func).path)
+        super().__init__(source, open_options=open_options)
+        self.options = options
+
+    def _prepare(self, source, frames):
+        spec = getattr(source, "spec", None)
+        desc = str(spec[0]) if spec else f"<{type(self._trajectory).__name__}>"
+        return {"options": self.options, "source": desc}
+
+    @staticmethod
+    def _single_frame(frame: Frame, context: dict, index: int):
+        a = analyze(frame, **context["options"])
+        return dataclasses.replace(a, frame_index=int(index), source=context["source"])
 
 
 def analyze_frames(
@@ -986,7 +735,7 @@ def analyze_frames(
     """:func:`analyze` of many frames of one trajectory, frame-parallel.
 
     Frames are independent, so they go through the frame backends of gelnet's multi-frame
-    analyses (:func:`gelnet.analysis.FrameAnalysis.run`): "serial", "processes" (spawned
+    analyses (:class:`AnalyzeFrames`, a :class:`~gelnet.analysis.FrameAnalysis`): "serial", "processes" (spawned
     workers that open the file themselves) or "dask" (tasks on the active
     ``dask.distributed.Client``, e.g. a LocalCluster or a dask-jobqueue cluster).
 
@@ -1006,25 +755,9 @@ def analyze_frames(
     -------
     list of Analysis, in frame order (``frame_index`` set to each frame's index).
     """
-    from .analysis.base import as_source, map_frames, select_frames
-
-    func = "analyze_frames"
-    for bad in ("frame", "reference", "yielding"):
-        if bad in options:
-            raise InvalidInputError(f"{func} analyses every selected frame on its own; it takes no {bad!r} option.")
-    _check_classes(options.get("classes", CLASSES), func)
-    if options.get("cache", True) is True:
-        options["cache"] = str(resolve_cache(True, func).path)
-    src = as_source(source, func, open_options=open_options)
-    try:
-        idx = select_frames(len(src), func, start=start, stop=stop, step=step, frames=frames)
-        desc = str(getattr(src, "spec", None)[0]) if getattr(src, "spec", None) else f"<{type(source).__name__}>"
-        ctx = {"options": options, "source": desc}
-        return map_frames(_analyze_worker, src, idx, ctx, backend=backend, n_jobs=n_jobs, progress=progress,
-                          desc=func, func=func, chunk_size=1, dask_scheduler=dask_scheduler)
-    finally:
-        src.close()
-
+    return AnalyzeFrames(source, open_options=open_options, **options).run(
+        start=start, stop=stop, step=step, frames=frames, backend=backend, n_jobs=n_jobs, progress=progress,
+        dask_scheduler=dask_scheduler).results
 
 def analyze_many(
     sources,
@@ -1054,7 +787,7 @@ def analyze_many(
         options["cache"] = str(resolve_cache(True, func).path)
     for s in sources:
         if isinstance(s, (str, os.PathLike)):
-            from .io._registry import check_input_file
+            from ..io._registry import check_input_file
 
             check_input_file(s)
     bar = None

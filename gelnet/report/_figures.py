@@ -11,9 +11,9 @@ from typing import Any
 
 import numpy as np
 
-from .._atomic import atomic_directory, atomic_path, check_manifest, check_output_dir, write_table, write_text
+from .._atomic import atomic_directory, atomic_path, check_output_dir, write_table, write_text
 from ..classes import FIGURE_CLASSES
-from ..errors import CorruptFileError, InvalidInputError, MissingDependencyError, MissingFileError
+from ..errors import InvalidInputError, MissingDependencyError
 
 __all__ = ["Run", "Figure", "ReportResult", "load_run", "plot_overlaps", "plot_ebc_ccdf", "plot_composition",
            "plot_moduli", "plot_yielding", "plot_fabric", "plot_clusters", "render"]
@@ -21,8 +21,6 @@ __all__ = ["Run", "Figure", "ReportResult", "load_run", "plot_overlaps", "plot_e
 COLORS = {"all": "black", "tetrahedra": "tab:blue", "bipyramids": "tab:green", "high_ebc": "tab:orange",
           "SB": "tab:red", "MB": "tab:purple", "bridges": "tab:brown", "other": "tab:gray"}
 KIND_COLORS = {"SS": "#4c72b0", "SL": "#dd8452", "LL": "#55a868"}
-_TABLES = ("bonds", "overlaps", "composition", "ebc_ccdf", "modulus_by_class", "survival", "d2min", "fabric",
-           "bond_strain", "stress")
 
 
 @dataclass(frozen=True, eq=False)
@@ -73,39 +71,20 @@ def _matplotlib():
 
 
 def load_run(source, *, label: str | None = None) -> Run:
-    """Load a ``gelnet analyze`` output directory (or wrap an :class:`gelnet.Analysis`).
+    """Load a ``gelnet analyze`` output directory (:meth:`gelnet.Analysis.read`), or wrap an :class:`gelnet.Analysis`.
 
     Raises MissingFileError (a FileNotFoundError) for a missing directory, InvalidInputError for a
     directory without summary.json, and CorruptFileError for a directory whose ``manifest.json``
     does not match its files (an incomplete or modified output).
     """
-    import pandas as pd
+    from ..analysis import Analysis
 
     if isinstance(source, Run):
         return source
-    if type(source).__name__ == "Analysis":
-        tables = {"bonds": source.bond_table, "overlaps": source.overlaps, "composition": source.composition,
-                  "ebc_ccdf": source.ebc_ccdf, "modulus_by_class": source.modulus_by_class, **source.yielding}
-        tables = {k: v for k, v in tables.items() if v is not None}
-        return Run(label or Path(source.source).stem or "system", source.to_dict(), tables, None)
-    p = Path(source)
-    if not p.exists():
-        raise MissingFileError(f"No such analysis directory: '{p}'. Run `gelnet analyze TRAJ --out {p}` first.")
-    if not p.is_dir() or not (p / "summary.json").is_file():
-        raise InvalidInputError(
-            f"'{p}' is not a gelnet analyze output directory (no summary.json); run `gelnet analyze TRAJ --out {p}` first."
-        )
-    check_manifest(p)
-    try:
-        summary = json.loads((p / "summary.json").read_text())
-    except (ValueError, UnicodeDecodeError) as exc:
-        raise CorruptFileError(f"'{p / 'summary.json'}' is damaged ({exc}). Rerun gelnet analyze with --out {p}.") from None
-    tables = {}
-    for name in _TABLES:
-        f = p / f"{name}.csv"
-        if f.is_file():
-            tables[name] = pd.read_csv(f)
-    return Run(label or p.resolve().name, summary, tables, p)
+    if isinstance(source, Analysis):
+        return Run(label or Path(source.source).stem or "system", source.to_dict(), source.tables(), None)
+    saved = Analysis.read(source)  # the one definition of the output folder
+    return Run(label or saved.path.resolve().name, saved.summary, saved.tables, saved.path)
 
 
 def _runs(runs) -> list[Run]:

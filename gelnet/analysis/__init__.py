@@ -21,11 +21,11 @@ import importlib
 from .base import FrameAnalysis, FramePool, FrameSource
 
 __all__ = ["FrameAnalysis", "FramePool", "FrameSource", "Stage", "Pipeline", "Context", "Analysis", "SavedAnalysis",
-           "analyze", "analyze_frames", "analyze_many", "distributed_edge_betweenness"]
+           "analyze", "analyze_frames", "analyze_many", "distributed_edge_betweenness", "stages_for"]
 
 _LAZY = {"Stage": ".stage", "Pipeline": ".pipeline", "Context": ".pipeline", "Analysis": ".study",
          "SavedAnalysis": ".study", "analyze": ".study", "analyze_frames": ".study", "analyze_many": ".study",
-         "distributed_edge_betweenness": ".study"}
+         "distributed_edge_betweenness": ".study", "stages_for": ".study"}
 
 
 def __getattr__(name):

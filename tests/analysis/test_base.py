@@ -7,8 +7,7 @@ import pandas as pd
 import pytest
 
 import gelnet
-from gelnet.analysis import FrameAnalysis, Pipeline, Stage
-from gelnet.analysis.pipeline import Context
+from gelnet.analysis import Context, FrameAnalysis, Pipeline, Stage, stages_for
 from gelnet.errors import InvalidInputError
 from gelnet.yielding import (BondBreaksAnalysis, BondOrientationAnalysis, BondStrainAnalysis, D2minSeriesAnalysis,
                              bond_breaks, bond_orientation, bond_strain, d2min_series)
@@ -108,8 +107,6 @@ def test_pipeline_checks_requirements_and_times_stages():
 
 
 def test_stages_for_lists_what_analyze_runs():
-    from gelnet.analysis.study import stages_for
-
     names = [s.name for s in stages_for(("tetrahedra", "ebc"), mechanics=False)]
     assert names == ["read", "contacts", "tetrahedra", "ebc"]
     names = [s.name for s in stages_for((), mechanics=True, quench=True, yielding=True)]

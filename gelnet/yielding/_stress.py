@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._trajectory_analysis import as_source, select_frames
+from ..analysis.base import as_source, select_frames
 from .._validation import check_array, check_choice, check_float, check_int
 from ..errors import GelnetWarning, InvalidInputError
 from ._kinematics import resolve_strain
@@ -163,7 +163,7 @@ class Overshoot:
     startup_strain: float = float("nan")
 
 
-def stress_overshoot(
+def stress_overshoot(  # over 120 lines: half is the docstring (the overshoot rule and the start-up transient)
     strain,
     stress=None,
     *,

@@ -4,10 +4,12 @@
   surface gap with analytic derivatives (interface :class:`PairPotential`).
 - :func:`shear_modulus`: G = G_A - G_NA with the per-bond and per-class split.
 - :func:`born_modulus`, :func:`affine_force_field`, :func:`hessian`: the pieces.
-- :func:`minimize`: FIRE energy minimisation with free bonds and a Hessian check.
+- :func:`minimize`: FIRE energy minimisation with free bonds, Newton polish and a Hessian check.
+- :class:`FireMinimizer`: the FIRE stage as an object (state, ``step()`` / ``run(n)``, ``converged``).
 """
 
 from ._elastic import affine_force_field, born_modulus, hessian
+from ._fire import FireMinimizer
 from ._minimize import MinimizeResult, minimize
 from ._modulus import ModulusDiagnostics, ShearModulus, shear_modulus
 from ._potentials import HarmonicRepulsion, HarmonicSpring, Morse, PairPotential, SumPotential
@@ -25,5 +27,6 @@ __all__ = [
     "ShearModulus",
     "ModulusDiagnostics",
     "minimize",
+    "FireMinimizer",
     "MinimizeResult",
 ]

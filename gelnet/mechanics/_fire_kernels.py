@@ -7,9 +7,8 @@ size_weighted, shift), 1 harmonic spring (k, rest), 2 harmonic repulsion (k).
 
 The numba FIRE driver ``fire_chunk`` runs FIRE 2.0 steps (Guenole et al. 2020, semi-implicit
 Euler, unit masses) on a fixed pair list until convergence, a step budget, or a particle
-moving more than half the neighbour-list skin. ``neighbor_pairs`` is a serial cell list for the
-pair list (rebuilt often during a quench, so a serial kernel without thread start-up is used),
-``max_force`` the largest force norm. All kernels are module-level ``njit(cache=True)`` functions:
+moving more than half the neighbour-list skin; its pair list comes from the serial cell list
+:func:`gelnet.lib.neighbours.gap_pairs`. ``max_force`` is the largest force norm. All kernels are module-level ``njit(cache=True)`` functions:
 importing this module compiles nothing, and the on-disk cache is reused across processes.
 """
 
@@ -18,7 +17,8 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from ..topology._contact_kernels import minus_partner_forces, neighbour_cells, pair_csr, sort_into_cells
+from ..lib.neighbours import minus_partner_forces, pair_csr
+from ..lib.pbc import minimum_image_fractional_numpy
 
 
 
@@ -49,10 +49,7 @@ def _pair_term_numpy(code, p, h, ai, aj):
 def pair_forces_numpy(x, i, j, radii, matrix, inverse, periodic, terms):
     """Numpy reference of the pair force loop."""
     d = x[j] - x[i]
-    s = d @ inverse.T
-    for k in range(3):
-        if periodic[k]:
-            s[:, k] -= np.rint(s[:, k])
+    s = minimum_image_fractional_numpy(d @ inverse.T, periodic)
     v = s @ matrix.T
     r = np.sqrt(np.einsum("bk,bk->b", v, v))
     ai, aj = radii[i], radii[j]
@@ -85,7 +82,7 @@ def forces(x, i, j, radii, matrix, inverse, periodic, terms, out):
         c = j[b]
         for k in range(3):
             d[k] = x[c, k] - x[a, k]
-        for k in range(3):
+        for k in range(3):  # minimum image as in gelnet.lib.pbc, written into the hot loop
             s[k] = inverse[k, 0] * d[0] + inverse[k, 1] * d[1] + inverse[k, 2] * d[2]
             if periodic[k]:
                 s[k] -= np.rint(s[k])
@@ -173,6 +170,7 @@ def forces_parallel(x, pj, fstart, pstart, inc, radii, matrix, inverse, periodic
                 s0 = inverse[0, 0] * d0 + inverse[0, 1] * d1 + inverse[0, 2] * d2
                 s1 = inverse[1, 0] * d0 + inverse[1, 1] * d1 + inverse[1, 2] * d2
                 s2 = inverse[2, 0] * d0 + inverse[2, 1] * d1 + inverse[2, 2] * d2
+                # minimum image as in gelnet.lib.pbc, unrolled in the hot loop
                 if periodic[0]:
                     s0 -= np.rint(s0)
                 if periodic[1]:
@@ -305,60 +303,6 @@ def max_force(f):
         if q > m:
             m = q
     return np.sqrt(m)
-
-
-@nb.njit(cache=True, nogil=True)
-def neighbor_pairs(s, matrix, periodic, ncell, lo, span, radii, gap):
-    """Pairs i < j with surface gap <= ``gap`` (minimum image), from fractional coordinates ``s``.
-
-    Serial cell list in fractional space: ``ncell[k]`` cells along axis k, each at least
-    ``2 max(radii) + gap`` thick (the caller chooses ncell); non-periodic axes span
-    ``[lo, lo + span)``. Returns (i, j) int64 arrays.
-    """
-    n = s.shape[0]
-    n0, n1, n2 = ncell[0], ncell[1], ncell[2]
-    cidx, start, order = sort_into_cells(s, periodic, ncell, lo, span)
-    cap = 8 * n + 16
-    out_i = np.empty(cap, dtype=np.int64)
-    out_j = np.empty(cap, dtype=np.int64)
-    m = 0
-    d = np.empty(3)
-    seen = np.empty(27, dtype=np.int64)
-    for p in range(n):
-        nseen = neighbour_cells(cidx[p, 0], cidx[p, 1], cidx[p, 2], n0, n1, n2, periodic, seen)
-        for u in range(nseen):
-            c = seen[u]
-            for t in range(start[c], start[c + 1]):
-                q = order[t]
-                if q <= p:
-                    continue
-                for k in range(3):
-                    d[k] = s[q, k] - s[p, k]
-                    if periodic[k]:
-                        d[k] -= np.rint(d[k])
-                x = matrix[0, 0] * d[0] + matrix[0, 1] * d[1] + matrix[0, 2] * d[2]
-                y = matrix[1, 0] * d[0] + matrix[1, 1] * d[1] + matrix[1, 2] * d[2]
-                z = matrix[2, 0] * d[0] + matrix[2, 1] * d[1] + matrix[2, 2] * d[2]
-                h = np.sqrt(x * x + y * y + z * z) - radii[p] - radii[q]
-                if h > gap:
-                    continue
-                if m == cap:
-                    cap *= 2
-                    ni = np.empty(cap, dtype=np.int64)
-                    nj = np.empty(cap, dtype=np.int64)
-                    ni[:m] = out_i[:m]
-                    nj[:m] = out_j[:m]
-                    out_i = ni
-                    out_j = nj
-                out_i[m] = p
-                out_j[m] = q
-                m += 1
-    return out_i[:m].copy(), out_j[:m].copy()
-
-
-def _kernels():
-    """The numba kernels by name (kept for callers of the old factory; they are module-level)."""
-    return {"forces": forces, "fire_chunk": fire_chunk, "neighbor_pairs": neighbor_pairs, "max_force": max_force}
 
 
 def pair_forces_numba(x, i, j, radii, matrix, inverse, periodic, terms):

@@ -1,4 +1,4 @@
-"""FIRE energy minimisation of a frame under a pair potential, with free (or fixed) bonds."""
+"""Energy minimisation of a frame under a pair potential: the FIRE -> Newton driver and the Hessian eigenvalue report."""
 
 from __future__ import annotations
 
@@ -8,21 +8,23 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._validation import check_choice, check_float, check_int
-from ..errors import InvalidInputError, NotConvergedError
-from ..frame import require_particles
+from ..errors import NotConvergedError
 from ..lib import numba_threads
-from ..io import as_frame
+from ..lib.neighbours import gap_pairs
+from ..topology import ContactNetwork
+from ._elastic import hessian
+from ._fire import FireMinimizer
 from ._newton import newton_polish
+from ._potentials import PairPotential
 from ._sparse import factorize
-from ._potentials import PairPotential, SumPotential, check_potential, finite_derivatives
 
-__all__ = ["minimize", "MinimizeResult", "lowest_eigenvalues"]
+__all__ = ["minimize", "MinimizeResult", "lowest_eigenvalues", "count_below"]
 
-_FIRE = dict(n_delay=5, f_inc=1.1, f_dec=0.5, alpha0=0.25, f_alpha=0.99)
+#: Newton steps of one polish attempt.
 _NEWTON_MAX_ITER = 500
 _EIG_MAXITER = 100  # ARPACK restarts in lowest_eigenvalues
-# empty layout: fire_chunk runs the serial force kernel
-_SERIAL = (np.empty(0, np.int64), np.empty(0, np.int64), np.empty(0, np.int64), np.empty((0, 3)), np.empty(0))
+#: Up to this many degrees of freedom the eigenvalue report uses the dense spectrum.
+_DENSE_EIG = 600
 
 
 @dataclass(frozen=True, eq=False)
@@ -103,31 +105,6 @@ class MinimizeResult:
                 }
             ]
         )
-
-
-def _stiffness(terms, amax):
-    k = 0.0
-    for code, p0, p1, p2, _p3, _r in terms:
-        if code == 0:
-            u0 = p0 * amax if p2 else p0
-            k = max(k, 2 * p1 * p1 * u0)
-        else:
-            k = max(k, p0)
-    return k
-
-
-def _pairs(x, box, radii, gap):
-    """Pairs i < j with surface gap <= gap (serial numba cell list, minimum image in the frame's box)."""
-    from ..topology._contact_kernels import cell_grid
-    from ._fire_kernels import neighbor_pairs
-
-    s = box.fractional(x)
-    periodic = np.asarray(box.periodic, dtype=np.bool_)
-    lo, span, ncell = cell_grid(s, box.matrix, periodic, 2.0 * float(radii.max()) + gap)
-    return neighbor_pairs(
-        np.ascontiguousarray(s), np.ascontiguousarray(box.matrix, dtype=np.float64), periodic, ncell, lo, span,
-        np.ascontiguousarray(radii, dtype=np.float64), float(gap),
-    )
 
 
 def minimize(
@@ -237,6 +214,10 @@ def minimize(
     Cost per FIRE step O(n_pairs); per Newton step one or two sparse factorisations of the 3N x 3N
     Hessian (0.3 s each at 16k).
 
+    See Also
+    --------
+    FireMinimizer : the FIRE stage as an object, to step or run by hand.
+
     Examples
     --------
     >>> import gelnet
@@ -248,267 +229,130 @@ def minimize(
     """
     t0 = time.perf_counter()
     func = "minimize"
-    frame = as_frame(frame, func)
-    require_particles(frame, func)
-    check_potential(potential, func)
-    if repulsion is not None:
-        check_potential(repulsion, func)
-        total = SumPotential(potential, repulsion)
-    else:
-        total = potential
-    fmax = check_float(fmax, "fmax", func, low=0.0, low_inclusive=False)
-    max_steps = check_int(max_steps, "max_steps", func, low=0)
-    check_choice(method, "method", func, ("numba", "numpy"))
     check_choice(polish, "polish", func, ("newton", None))
     polish_fmax = check_float(polish_fmax, "polish_fmax", func, low=0.0, low_inclusive=False, allow_none=True)
     eigenvalues = check_int(eigenvalues, "eigenvalues", func, low=0)
     eig_tol = check_float(eig_tol, "eig_tol", func, low=0.0)
-    threads = check_int(threads, "threads", func, low=1)
-    box = frame.box
-    radii = np.ascontiguousarray(frame.radii)
-    terms = total._terms()
-    if method == "numba" and terms is None:
-        raise InvalidInputError(
-            f"minimize(method='numba') supports the built-in potentials only; got {total!r}. Use method='numpy'."
-        )
-    rng = total.range
-    if network is None and rng is None:
-        raise InvalidInputError(
-            "minimize with free bonds needs a potential with a finite range (e.g. Morse, or HarmonicSpring(cutoff=...)); "
-            "or pass network= to fix the bonds."
-        )
-    if network is not None and network.n_particles != frame.n_particles:
-        raise InvalidInputError(
-            f"The 'network' parameter of minimize has {network.n_particles} particles but the frame has {frame.n_particles}."
-        )
-    if terms is not None:
-        terms_arr = np.array(terms, dtype=np.float64).reshape(-1, 6)
-        kmax = _stiffness(terms, float(radii.max()))
-    else:
-        terms_arr = None
-        h_probe = np.array([0.0])
-        kmax = float(abs(total.derivatives(h_probe, radii.max(), radii.max())[2][0])) or 1.0
-    dt_max = check_float(dt, "dt", func, low=0.0, low_inclusive=False, allow_none=True)
-    if dt_max is None:
-        dt_max = 0.25 / np.sqrt(kmax)
-    if skin is None:
-        skin = max(2.0 * (rng or 0.0), 0.01 * float(radii.min()))
-    skin = check_float(skin, "skin", func, low=0.0, low_inclusive=False)
-    max_move = check_float(max_move, "max_move", func, low=0.0, low_inclusive=False, allow_none=True)
-    if max_move is None:
-        max_move = 0.25 * skin if network is None else 0.1 * float(radii.min())
-        if network is not None and terms is not None:
-            kappas = [t[2] for t in terms if t[0] == 0]
-            if kappas:  # a Morse well is ~1/kappa wide: larger jumps blow stiff, overlapping starts apart
-                max_move = min(max_move, 1.5 / max(kappas))
-    matrix, inverse = np.ascontiguousarray(box.matrix), np.ascontiguousarray(box.inverse)
-    periodic = np.asarray(box.periodic, dtype=np.bool_)
-    if network is not None:
-        fixed_pairs = (
-            np.ascontiguousarray(network.i, dtype=np.int64), np.ascontiguousarray(network.j, dtype=np.int64)
-        )
-        half_skin2 = np.inf
-    else:
-        fixed_pairs = None
-        half_skin2 = (0.5 * skin) ** 2
-
-    def build_pairs(xx):
-        return _pairs(xx, box, radii, rng + skin)
-
-    if method == "numba":
-        from ._fire_kernels import fire_chunk, forces, parallel_layout
-
-        def force_energy(xx, i, j):
-            out = np.empty_like(xx)
-            e = forces(xx, i, j, radii, matrix, inverse, periodic, terms_arr, out)
-            return out, float(e)
-    else:
-
-        def force_energy(xx, i, j):
-            return _forces_numpy(xx, i, j, radii, box, total)
-
-    x = np.array(frame.unwrapped_positions if frame.images is not None else frame.positions, dtype=np.float64)
-    # a deep overlap in a stiff potential overflows float64 (Morse: exp(2 kappa |h|)); refuse it before FIRE
-    # turns it into NaN positions
-    pi0, pj0 = fixed_pairs if fixed_pairs is not None else _pairs(x, box, radii, rng)
-    if len(pi0):
-        vec0 = box.minimum_image(x[pj0] - x[pi0])
-        h0 = np.sqrt(np.einsum("bk,bk->b", vec0, vec0)) - radii[pi0] - radii[pj0]
-        finite_derivatives(total, h0, radii[pi0], radii[pj0], pi0, pj0, func)
-    v = np.zeros_like(x)
-    f = np.zeros_like(x)
-    state = np.array([dt_max / 10.0, _FIRE["alpha0"], 0.0, 0.0])
-    params = np.array(
-        [dt_max, dt_max * 1e-3, _FIRE["n_delay"], _FIRE["f_inc"], _FIRE["f_dec"], _FIRE["alpha0"], _FIRE["f_alpha"],
-         max_move]
+    fire = FireMinimizer._for(
+        func, frame, potential=potential, repulsion=repulsion, network=network, fmax=fmax, max_steps=max_steps, dt=dt,
+        skin=skin, max_move=max_move, method=method, threads=threads,
     )
-    counts = {"rebuilds": 0, "fire_s": 0.0, "newton_s": 0.0, "corrected": 0, "newton": 0}
-    bar = None
-    if progress:
-        from tqdm.auto import tqdm
-
-        bar = tqdm(desc="minimize", unit="step")
-
-    def report(stage, fnow, energy, newton_steps=0):
-        if bar is not None:
-            bar.update(int(state[3]) + counts["newton"] + newton_steps - bar.n)
-            bar.set_postfix_str(f"{stage}: max|F| {fnow:.2e} (target {fmax:.0e}), E {energy:.10g}", refresh=False)
-
-    def newton_log(d):
-        report("Newton", d["max_force"], d["energy"], d["iteration"])
-
-    def fire(target):
-        """FIRE from the current x to max|F| <= target; returns (status, energy, fnow) with status 1 converged."""
-        t_fire = time.perf_counter()
-        try:
-            return fire_loop(target)
-        finally:
-            counts["fire_s"] += time.perf_counter() - t_fire
-
-    def fire_loop(target):
-        while True:
-            if fixed_pairs is None:
-                pi, pj = build_pairs(x)
-                counts["rebuilds"] += 1
-            else:
-                pi, pj = fixed_pairs
-            x_ref = x.copy()
-            budget = int(max_steps - state[3])
-            if method == "numba":
-                if threads > 1:
-                    layout = parallel_layout(pi, pj, len(x))
-                    pi, pj = layout[0], layout[1]
-                else:
-                    layout = (None, None) + _SERIAL
-                status, energy, fnow = fire_chunk(
-                    x, v, f, state, pi, pj, radii, matrix, inverse, periodic, terms_arr, x_ref, half_skin2,
-                    target * target, budget, params, *layout[2:],
-                )
-            else:
-                status, energy, fnow = _fire_chunk_numpy(
-                    x, v, f, state, pi, pj, radii, box, total, x_ref, half_skin2, target, budget, params
-                )
-            report("FIRE", float(fnow), float(energy))
-            if status != 2:
-                return int(status), float(energy), float(fnow)
-
-    def unjam():
-        """Capped steepest descent while forces are too large for FIRE (deep overlaps in a stiff potential).
-
-        FIRE's velocity norms overflow float64 once forces pass ~1e100; far below that its first steps are
-        already dominated by ``max_move``. Each step moves the particle with the largest force component by
-        ``max_move`` along its force (the others proportionally), until max|F_ik| <= 1e6 f_scale."""
-        f_big = 1e6 * kmax * (rng if rng else 0.1 * float(radii.min())) / 6.0
-        while state[3] < max_steps:
-            pi, pj = fixed_pairs if fixed_pairs is not None else build_pairs(x)
-            with np.errstate(over="ignore", invalid="ignore"):
-                fx, _ = force_energy(x, pi, pj)
-            fm = float(np.abs(fx).max()) if fx.size else 0.0  # the largest component: |F|^2 may overflow
-            if not np.isfinite(fm):
-                raise InvalidInputError(
-                    f"{func}: the forces overflow float64 at the start (deep overlaps in {total!r}). Separate the "
-                    f"particles first (minimize under a softer potential, e.g. Morse(kappa=10)) or check the radii."
-                )
-            if fm <= f_big:
-                return
-            x[:] += (max_move / fm) * fx
-            state[3] += 1
-            counts["rebuilds"] += fixed_pairs is None
-
-    def stages():
-        n_newton = 0
-        unjam()
-        if polish is None:
-            status, energy, fnow = fire(fmax)
-            converged = status == 1
-        else:
-            f_scale = kmax * (rng if rng else 0.1 * float(radii.min())) / 6.0  # kappa U0_max for Morse
-            coarse = max(fmax, polish_fmax if polish_fmax is not None else 1e-5 * f_scale)
-            converged = False
-            while True:
-                status, energy, fnow = fire(coarse)
-                if status != 1:  # FIRE step budget spent before the coarse level
-                    break
-                if fnow <= fmax:
-                    converged = True
-                    break
-                t_newton = time.perf_counter()
-                out = newton_polish(
-                    x, radii=radii, box=box, potential=total, force_energy=force_energy,
-                    build_pairs=fixed_pairs if fixed_pairs is not None else build_pairs,
-                    skin=skin if fixed_pairs is None else np.inf, fmax=fmax, max_iter=_NEWTON_MAX_ITER,
-                    max_move=max_move, log=newton_log if bar is not None else None,
-                )
-                counts["newton_s"] += time.perf_counter() - t_newton
-                n_newton += out["n_iter"]
-                counts["newton"] = n_newton
-                counts["corrected"] += out["n_corrected"]
-                counts["rebuilds"] += out["n_rebuilds"]
-                energy, fnow = out["energy"], out["max_force"]
-                if out["converged"]:
-                    converged = True
-                    break
-                # Newton failed from this start (indefinite Hessian, soft modes far from quadratic): FIRE on to a
-                # tighter coarse level and try again; at coarse == fmax this is FIRE alone.
-                v[:] = 0.0
-                state[0], state[1], state[2] = dt_max / 10.0, _FIRE["alpha0"], 0.0
-                coarse = max(fmax, 0.1 * min(coarse, fnow))
-        return status, energy, fnow, n_newton, converged
-
+    bar = _Progress(fire) if progress else None
     try:
-        with numba_threads(threads if method == "numba" and threads > 1 else None):
-            status, energy, fnow, n_newton, converged = stages()
+        with numba_threads(fire.threads if fire.method == "numba" and fire.threads > 1 else None):
+            converged, newton = _fire_newton(fire, polish, polish_fmax, bar)
     finally:
         if bar is not None:
             bar.close()
-    n_steps = int(state[3])
-    n_rebuilds = counts["rebuilds"]
+    fnow = fire.max_force
     if not converged and check:
         raise NotConvergedError(
-            f"minimize did not converge in {n_steps} FIRE steps and {n_newton} Newton steps: max force {fnow:.3g} > "
-            f"fmax={fmax:g}. Raise max_steps, loosen fmax, or pass check=False to get the last configuration."
+            f"minimize did not converge in {fire.n_steps} FIRE steps and {newton['n_iter']} Newton steps: max force "
+            f"{fnow:.3g} > fmax={fire.fmax:g}. Raise max_steps, loosen fmax, or pass check=False to get the last "
+            "configuration."
         )
-    if not np.all(np.isfinite(x)):
+    if not np.all(np.isfinite(fire.x)):
         raise NotConvergedError(
-            f"minimize diverged: positions became non-finite after {int(state[3])} FIRE steps (max force {fnow:.3g}). "
+            f"minimize diverged: positions became non-finite after {fire.n_steps} FIRE steps (max force {fnow:.3g}). "
             f"Pass a smaller dt= or max_move=, or pre-relax overlapping particles under a softer potential."
         )
-    wrapped, shifts = box.wrap(x, return_images=True)
-    images = None if frame.images is None else shifts
-    out = frame.replace(positions=wrapped, images=images, velocities=None)
-    evals = np.empty(0)
-    n_neg = 0
+    out = fire.to_frame()
     t_eig = time.perf_counter()
-    if eigenvalues:
-        from ..topology import ContactNetwork
-
-        if network is None:
-            ii, jj = _pairs(x, box, radii, rng)
-            net = ContactNetwork.from_edges(ii, jj, n_particles=out.n_particles)
-        else:
-            net = network
-        if net.n_bonds:
-            evals, scale, H = lowest_eigenvalues(out, potential=total, network=net, k=eigenvalues, return_hessian=True)
-            if H.shape[0] <= _DENSE_EIG:
-                n_neg = int((evals < -eig_tol * scale).sum())
-            else:  # exact count by inertia: the k lowest can all be floppy zeros hiding a negative one
-                n_neg = count_below(H, -eig_tol * scale)
+    evals, n_neg = _eigen_report(fire, out, eigenvalues, eig_tol)
     return MinimizeResult(
         frame=out,
         converged=converged,
         max_force=float(fnow),
-        energy=float(energy),
-        n_steps=n_steps,
-        n_rebuilds=n_rebuilds,
+        energy=float(fire.energy),
+        n_steps=fire.n_steps,
+        n_rebuilds=fire.n_rebuilds,
         eigenvalues=evals,
         n_negative=n_neg,
         seconds=time.perf_counter() - t0,
-        n_newton=n_newton,
-        n_corrected=counts["corrected"],
-        fire_seconds=counts["fire_s"],
-        newton_seconds=counts["newton_s"],
+        n_newton=newton["n_iter"],
+        n_corrected=newton["n_corrected"],
+        fire_seconds=fire.fire_seconds,
+        newton_seconds=newton["seconds"],
         eig_seconds=time.perf_counter() - t_eig,
     )
+
+
+def _fire_newton(fire, polish, polish_fmax, bar):
+    """FIRE to a coarse force level, Newton polish, FIRE on to a tighter level when Newton fails; FIRE alone
+    with ``polish=None``. Moves ``fire``'s positions; returns (converged, Newton counters)."""
+    newton = {"n_iter": 0, "n_corrected": 0, "seconds": 0.0}
+    fmax = fire.fmax
+    fire.unjam()
+    if polish is None:
+        return fire.run(), newton
+    coarse = max(fmax, polish_fmax if polish_fmax is not None else 1e-5 * fire.f_scale)
+    while True:
+        if not fire.run(fmax=coarse):  # FIRE step budget spent before the coarse level
+            return False, newton
+        if fire.max_force <= fmax:
+            return True, newton
+        t_newton = time.perf_counter()
+        out = newton_polish(
+            fire.x, radii=fire.radii, box=fire.box, potential=fire.potential, force_energy=fire.force_energy,
+            build_pairs=fire.pairs if fire.pairs is not None else fire.build_pairs,
+            skin=fire.skin if fire.pairs is None else np.inf, fmax=fmax, max_iter=_NEWTON_MAX_ITER,
+            max_move=fire.max_move, log=bar.newton if bar is not None else None,
+        )
+        newton["seconds"] += time.perf_counter() - t_newton
+        newton["n_iter"] += out["n_iter"]
+        newton["n_corrected"] += out["n_corrected"]
+        fire.n_rebuilds += out["n_rebuilds"]
+        fire.energy, fire.max_force = out["energy"], out["max_force"]
+        if bar is not None:
+            bar.newton_done = newton["n_iter"]
+        if out["converged"]:
+            return True, newton
+        # Newton failed from this start (indefinite Hessian, soft modes far from quadratic): FIRE on to a
+        # tighter coarse level and try again; at coarse == fmax this is FIRE alone.
+        fire.restart()
+        coarse = max(fmax, 0.1 * min(coarse, fire.max_force))
+
+
+class _Progress:
+    """A tqdm bar over FIRE and Newton steps with the stage, the largest force and the energy."""
+
+    def __init__(self, fire):
+        from tqdm.auto import tqdm  # optional dependency of the progress bar only
+
+        self.fire, self.newton_done = fire, 0
+        self.bar = tqdm(desc="minimize", unit="step")
+        fire.on_chunk = lambda m: self.report("FIRE", m.max_force, m.energy)
+
+    def report(self, stage, fnow, energy, newton_steps=0):
+        bar = self.bar
+        bar.update(self.fire.n_steps + self.newton_done + newton_steps - bar.n)
+        bar.set_postfix_str(f"{stage}: max|F| {fnow:.2e} (target {self.fire.fmax:.0e}), E {energy:.10g}", refresh=False)
+
+    def newton(self, d):
+        self.report("Newton", d["max_force"], d["energy"], d["iteration"])
+
+    def close(self):
+        self.fire.on_chunk = None
+        self.bar.close()
+
+
+def _eigen_report(fire, out, eigenvalues, eig_tol):
+    """The lowest Hessian eigenvalues at the result and the count of negative ones (see MinimizeResult)."""
+    if not eigenvalues:
+        return np.empty(0), 0
+    if fire.network is None:
+        ii, jj = gap_pairs(fire.x, fire.box, fire.radii, fire.pair_range)
+        net = ContactNetwork.from_edges(ii, jj, n_particles=out.n_particles)
+    else:
+        net = fire.network
+    if not net.n_bonds:
+        return np.empty(0), 0
+    evals, scale, H = lowest_eigenvalues(out, potential=fire.potential, network=net, k=eigenvalues,
+                                         return_hessian=True)
+    if H.shape[0] <= _DENSE_EIG:
+        return evals, int((evals < -eig_tol * scale).sum())
+    # exact count by inertia: the k lowest can all be floppy zeros hiding a negative one
+    return evals, count_below(H, -eig_tol * scale)
 
 
 def count_below(H, threshold):
@@ -538,8 +382,6 @@ def count_below(H, threshold):
     return int((np.linalg.eigvalsh(H.toarray()) < threshold).sum())
 
 
-_DENSE_EIG = 600
-
 
 def lowest_eigenvalues(frame, *, potential, network, k=6, return_hessian=False):
     """The ``k`` lowest eigenvalues of the Hessian of the bond energy and the scale mean|diag H|.
@@ -550,8 +392,6 @@ def lowest_eigenvalues(frame, *, potential, network, k=6, return_hessian=False):
     """
     import scipy.sparse as sp
     import scipy.sparse.linalg as spla
-
-    from ._elastic import hessian
 
     H = hessian(frame, potential=potential, network=network)
     m = H.shape[0]
@@ -575,64 +415,3 @@ def lowest_eigenvalues(frame, *, potential, network, k=6, return_hessian=False):
         mu = np.asarray(exc.eigenvalues)
     lam = np.sort(sigma + 1.0 / mu)
     return (lam, scale, H) if return_hessian else (lam, scale)
-
-
-def _forces_numpy(x, i, j, radii, box, potential):
-    """Forces (N, 3) and energy of sum over pairs of U from ``potential.derivatives`` (any potential)."""
-    vec = box.minimum_image(x[j] - x[i])
-    r = np.sqrt(np.einsum("bk,bk->b", vec, vec))
-    h = r - radii[i] - radii[j]
-    U, dU, _ = potential.derivatives(h, radii[i], radii[j])
-    g = (dU / r)[:, None] * vec
-    out = np.zeros_like(x)
-    np.add.at(out, i, g)
-    np.add.at(out, j, -g)
-    return out, float(np.sum(U))
-
-
-def _fire_chunk_numpy(x, v, f, state, i, j, radii, box, potential, x_ref, half_skin2, fmax, max_steps, params):
-    """Reference FIRE loop (same algorithm as the numba ``fire_chunk``), forces from potential.derivatives."""
-    dt_max, dt_min, n_delay, f_inc, f_dec, alpha0, f_alpha, max_move = params
-    dt, alpha, n_pos = state[0], state[1], state[2]
-
-    def forces(xx):
-        return _forces_numpy(xx, i, j, radii, box, potential)
-
-    ff, energy = forces(x)
-    f[:] = ff
-    steps, status = 0, 0
-    while True:
-        fnow = float(np.sqrt((f * f).sum(axis=1).max()))
-        if fnow <= fmax:
-            status = 1
-            break
-        if steps >= max_steps:
-            break
-        P = float((f * v).sum())
-        if P > 0:
-            n_pos += 1
-            if n_pos > n_delay:
-                dt = min(dt * f_inc, dt_max)
-                alpha *= f_alpha
-        else:
-            n_pos = 0
-            dt = max(dt * f_dec, dt_min)
-            alpha = alpha0
-            x -= 0.5 * dt * v
-            v[:] = 0.0
-        v += dt * f
-        vn, fn = np.sqrt((v * v).sum()), np.sqrt((f * f).sum())
-        mix = alpha * vn / fn if fn > 0 else 0.0
-        v *= 1.0 - alpha
-        v += mix * f
-        vmax = float(np.sqrt((v * v).sum(axis=1).max()))
-        x += (dt if vmax * dt <= max_move else max_move / vmax) * v
-        steps += 1
-        ff, energy = forces(x)
-        f[:] = ff
-        if ((x - x_ref) ** 2).sum(axis=1).max() > half_skin2:
-            status = 2
-            break
-    state[0], state[1], state[2] = dt, alpha, n_pos
-    state[3] += steps
-    return status, energy, fnow

@@ -10,6 +10,7 @@ from .._validation import check_choice, check_float
 from ..errors import BoxTooSmallError, InvalidInputError, OverlapWarning
 from ..frame import require_particles
 from ..io import as_frame
+from ..lib.neighbours import cell_list_contacts
 from . import _contact_kernels as K
 from ._network import ContactNetwork, bond_kinds, particle_labels
 
@@ -126,7 +127,7 @@ def contact_network(frame, *, delta: float = 0.05, method: str = "auto", kinds: 
         if method == "brute":
             i, j, vec, h = K.brute_force_contacts(s, box.matrix, box.periodic, radii, delta)
         else:
-            i, j, vec, h = K.cell_list_contacts(s, box.matrix, box.periodic, radii, delta, rcut)
+            i, j, vec, h = cell_list_contacts(s, box.matrix, box.periodic, radii, delta, rcut)
     deep = h < -(radii[i] + radii[j]) / 2
     if np.any(deep):
         n_deep = int(deep.sum())

@@ -5,6 +5,7 @@ import pytest
 
 import gelnet
 from gelnet.errors import InvalidInputError, NotConvergedError
+from gelnet.lib import numba_threads
 from gelnet.mechanics import HarmonicRepulsion, HarmonicSpring, Morse, minimize
 from gelnet.mechanics._fire_kernels import (
     fire_chunk,
@@ -14,7 +15,7 @@ from gelnet.mechanics._fire_kernels import (
     pair_forces_parallel,
     parallel_layout,
 )
-from gelnet.mechanics._minimize import _pairs
+from gelnet.lib.neighbours import gap_pairs as _pairs
 from gelnet.topology import contact_network
 
 from mechanics.mech_reference import morse_model, sticky_gel
@@ -90,13 +91,8 @@ def test_not_converged_and_fixed_network():
 
 
 def _with_threads(k, fn):
-    numba = pytest.importorskip("numba")
-    before = numba.get_num_threads()
-    numba.set_num_threads(min(k, numba.config.NUMBA_NUM_THREADS))
-    try:
+    with numba_threads(k):
         return fn()
-    finally:
-        numba.set_num_threads(before)
 
 
 def test_parallel_kernels_independent_of_thread_count(seed):

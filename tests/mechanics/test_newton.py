@@ -8,7 +8,7 @@ import pytest
 import gelnet
 from gelnet.errors import NotConvergedError
 from gelnet.mechanics import HarmonicRepulsion, HarmonicSpring, Morse, minimize
-from gelnet.mechanics._minimize import _pairs
+from gelnet.lib.neighbours import gap_pairs as _pairs
 from gelnet.topology import contact_network
 
 from helpers import BOXES, random_frame

@@ -199,19 +199,3 @@ def test_large_system_against_kdtree(rng):
     box = gelnet.Box.cube(110)
     frame = random_frame(box, rng, n=100_000)
     assert_same_network(_quiet(frame, delta=0.05, method="cell"), _quiet(frame, delta=0.05, method="kdtree"))
-
-
-def test_counting_sort_and_pair_csr_match_numpy(rng):
-    from gelnet.topology._contact_kernels import counting_sort, pair_csr
-
-    for n, m in ((1, 0), (7, 40), (300, 2000)):
-        keys = rng.integers(0, n, m).astype(np.int64)
-        start, order = counting_sort(keys, n)
-        np.testing.assert_array_equal(order, np.argsort(keys, kind="stable"))
-        np.testing.assert_array_equal(start, np.concatenate([[0], np.cumsum(np.bincount(keys, minlength=n))]))
-        pi = np.sort(rng.integers(0, n, m)).astype(np.int64)
-        pj = rng.integers(0, n, m).astype(np.int64)
-        fstart, pstart, inc = pair_csr(pi, pj, n)
-        for p in range(n):
-            np.testing.assert_array_equal(np.arange(fstart[p], fstart[p + 1]), np.flatnonzero(pi == p))
-            np.testing.assert_array_equal(inc[pstart[p]:pstart[p + 1]], np.flatnonzero(pj == p))

@@ -40,6 +40,7 @@ mu >= 1e-6 (damped creeping) — predictors go straight to the radius and the co
 from __future__ import annotations
 
 import numpy as np
+import scipy.sparse as sp
 
 from ._elastic import assemble_hessian
 from ._sparse import factorize
@@ -113,143 +114,175 @@ def newton_polish(
     -------
     dict with keys converged, energy, max_force, n_iter, n_factor, n_rebuilds, n_corrected, reason
     """
-    import scipy.sparse as sp
+    polish = _Polish(x, radii, box, potential, force_energy, build_pairs, skin, max_move, log)
+    while polish.fnow > fmax:
+        if polish.n_iter >= max_iter:
+            polish.reason = "max_iter"
+            break
+        if not polish.iterate():
+            break
+    fnow = polish.fnow
+    return dict(
+        converged=fnow <= fmax,
+        energy=float(polish.E),
+        max_force=fnow,
+        n_iter=polish.n_iter,
+        n_factor=polish.n_factor,
+        n_rebuilds=polish.n_rebuilds,
+        n_corrected=polish.n_corrected,
+        reason=polish.reason if fnow > fmax else "converged",
+        pairs=(polish.pi, polish.pj),
+    )
 
-    fixed = not callable(build_pairs)
-    if max_move is None:
-        max_move = 0.25 * skin if np.isfinite(skin) else 0.1 * float(radii.min())
-    half_skin2 = (0.5 * skin) ** 2 if not fixed else np.inf
-    n_rebuilds = 0
-    if fixed:
-        pi, pj = build_pairs
-    else:
-        pi, pj = build_pairs(x)
-        n_rebuilds += 1
-    x_ref = x.copy()
-    F, E = force_energy(x, pi, pj)
-    fnow = _max_norm(F)
-    n_iter = n_factor = n_corrected = 0
-    m = 3 * len(x)
-    eye = sp.eye_array(m, format="csc")
-    mu_rel = 1e-10
-    radius = max_move
-    reason = "converged"
-    n_damped = 0
-    sliding = False  # the last step needed the corrector: a mechanism is sliding, follow it with full-radius steps
 
-    def evaluate(y):
-        """Forces and energy at y with the pair list it needs (rebuilt past skin/2); None where pairs overlap exactly."""
-        if not fixed and ((y - x_ref) ** 2).sum(axis=1).max() > half_skin2:
-            p = build_pairs(y)
+class _Polish:
+    """State of :func:`newton_polish`: positions, pair list, forces, shift, trust radius and counters."""
+
+    def __init__(self, x, radii, box, potential, force_energy, build_pairs, skin, max_move, log):
+        self.x, self.radii, self.box, self.potential, self.log = x, radii, box, potential, log
+        self.force_energy, self.build_pairs = force_energy, build_pairs
+        self.fixed = fixed = not callable(build_pairs)
+        if max_move is None:
+            max_move = 0.25 * skin if np.isfinite(skin) else 0.1 * float(radii.min())
+        self.max_move = max_move
+        self.half_skin2 = (0.5 * skin) ** 2 if not fixed else np.inf
+        self.n_rebuilds = 0
+        if fixed:
+            self.pi, self.pj = build_pairs
         else:
-            p = (pi, pj)
+            self.pi, self.pj = build_pairs(x)
+            self.n_rebuilds += 1
+        self.x_ref = x.copy()
+        self.F, self.E = force_energy(x, self.pi, self.pj)
+        self.fnow = _max_norm(self.F)
+        self.n_iter = self.n_factor = self.n_corrected = 0
+        self.eye = sp.eye_array(3 * len(x), format="csc")
+        self.mu_rel = 1e-10
+        self.radius = max_move
+        self.reason = "converged"
+        self.n_damped = 0
+        self.sliding = False  # the last step needed the corrector: a mechanism is sliding, follow it (full radius)
+
+    def evaluate(self, y):
+        """Forces and energy at y with the pair list it needs (rebuilt past skin/2); None where pairs overlap exactly."""
+        if not self.fixed and ((y - self.x_ref) ** 2).sum(axis=1).max() > self.half_skin2:
+            p = self.build_pairs(y)
+        else:
+            p = (self.pi, self.pj)
         try:
-            Fy, Ey = force_energy(y, *p)
+            Fy, Ey = self.force_energy(y, *p)
         except ZeroDivisionError:  # two centres coincide: a far too long step
             return None
         if not np.isfinite(Ey):
             return None
         return Fy, Ey, p
 
-    while fnow > fmax:
-        if n_iter >= max_iter:
-            reason = "max_iter"
-            break
-        n_iter += 1
-        H = _pair_hessian(x, pi, pj, radii, box, potential).tocsc()
+    def iterate(self) -> bool:
+        """One Newton step (predictor, corrector, trust radius, shift); False when none is accepted."""
+        self.n_iter += 1
+        H = _pair_hessian(self.x, self.pi, self.pj, self.radii, self.box, self.potential).tocsc()
         scale = float(np.abs(H.diagonal()).mean()) or 1.0
+        F, E = self.F, self.E
         fnorm = float(np.sqrt((F * F).sum()))
         e_tol = 1e3 * np.finfo(float).eps * max(abs(E), 1.0)  # round-off level of the energy
-        corrector = None
-        accepted = False
+        self._corrector = None
+        corrected_before = self.n_corrected
+        found = self._find_step(H, scale, fnorm, e_tol)
+        if found is None:
+            return False
+        y, t, step, F2, E2, p2 = found
+        # a mechanism is sliding when the last step needed the corrector, or when damping alone has been creeping
+        # (3 steps in a row at mu >= 1e-6): then steps go to the full radius and the corrector bends them
+        self.n_damped = self.n_damped + 1 if self.mu_rel >= _MU_CREEP else 0
+        self.sliding = self.n_corrected > corrected_before or self.n_damped >= _CREEP_STEPS
+        if t < 1.0 or step > 0.9 * self.radius:  # the step used the trust radius: let it grow
+            self.radius = min(2.0 * self.radius, _RADIUS_GROWTH * self.max_move)
+        self.x[:] = y
+        if p2[0] is not self.pi:
+            self.pi, self.pj = p2
+            self.x_ref = self.x.copy()
+            self.n_rebuilds += 1
+        self.F, self.E = F2, E2
+        self.fnow = _max_norm(F2)
+        if self.log is not None:
+            self.log(dict(iteration=self.n_iter, energy=float(E2), max_force=self.fnow, mu=self.mu_rel,
+                          radius=self.radius, corrected=self.n_corrected, factorisations=self.n_factor))
+        # full steps: go back towards pure Newton; damped ones keep the shift
+        if t == 1.0:
+            self.mu_rel = max(1e-10, self.mu_rel * 0.1)
+        return True
+
+    def _find_step(self, H, scale, fnorm, e_tol):
+        """Shifted Newton predictors, raising the shift until one is accepted: (y, t, step, F, E, pairs) or None."""
+        F = self.F
         n_trust = 0
-        corrected_before = n_corrected
-        while not accepted:
-            if mu_rel > 1e2:
-                reason = "no descent"
-                break
+        while True:
+            if self.mu_rel > 1e2:
+                self.reason = "no descent"
+                return None
             try:
-                fac = factorize(H + (mu_rel * scale) * eye)
+                fac = factorize(H + (self.mu_rel * scale) * self.eye)
             except RuntimeError:  # exactly singular: raise the shift
-                mu_rel *= 100.0
+                self.mu_rel *= 100.0
                 continue
-            n_factor += 1
+            self.n_factor += 1
             dx = fac.solve_checked(F.ravel()).reshape(-1, 3)
             slope = -float((F * dx).sum())  # directional derivative of E along dx
             if not np.all(np.isfinite(dx)) or slope >= 0.0:  # not a descent direction
-                mu_rel *= 100.0
+                self.mu_rel *= 100.0
                 continue
             step = _max_norm(dx)
-            if step > radius and n_trust < (0 if sliding else _TRUST_TRIES):
+            if step > self.radius and n_trust < (0 if self.sliding else _TRUST_TRIES):
                 # a step longer than the radius comes from soft modes: damp them (raise mu) before shortening the
                 # whole step, which would also shorten its stiff part
                 n_trust += 1
-                mu_rel = max(mu_rel * 10.0, 1e-8)
+                self.mu_rel = max(self.mu_rel * 10.0, 1e-8)
                 continue
-            for _ in range(_HALVINGS):
-                t = min(1.0, radius / step) if step > 0 else 1.0
-                y = x + t * dx
-                trial = evaluate(y)
-                if trial is not None:
-                    F2, E2, p2 = trial
-                    if E2 <= E + 1e-4 * t * slope or (abs(E2 - E) <= e_tol and float(np.sqrt((F2 * F2).sum())) < fnorm):
-                        accepted = True
-                        break
-                    # the straight step is not accepted: follow the curved valley with chord corrector steps
-                    if corrector is None:
-                        try:
-                            corrector = factorize(H + (_MU_CORRECTOR * scale) * eye)
-                            n_factor += 1
-                        except RuntimeError:
-                            corrector = False
-                    if corrector:
-                        for _c in range(_CORRECTOR_STEPS):
-                            dc = corrector.solve_checked(F2.ravel()).reshape(-1, 3)
-                            cm = _max_norm(dc)
-                            y = y + (min(1.0, radius / cm) if cm > 0 else 1.0) * dc
-                            trial = evaluate(y)
-                            if trial is None:
-                                break
-                            F2, E2, p2 = trial
-                        if trial is not None and (
-                            E2 < E or (abs(E2 - E) <= e_tol and float(np.sqrt((F2 * F2).sum())) < fnorm)
-                        ):
-                            accepted = True
-                            n_corrected += 1
-                            break
-                radius = 0.5 * radius
-            if not accepted:
-                radius = max_move
-                mu_rel *= 100.0
-        if not accepted:
-            break
-        # a mechanism is sliding when the last step needed the corrector, or when damping alone has been creeping
-        # (3 steps in a row at mu >= 1e-6): then steps go to the full radius and the corrector bends them
-        n_damped = n_damped + 1 if mu_rel >= _MU_CREEP else 0
-        sliding = n_corrected > corrected_before or n_damped >= _CREEP_STEPS
-        if t < 1.0 or step > 0.9 * radius:  # the step used the trust radius: let it grow
-            radius = min(2.0 * radius, _RADIUS_GROWTH * max_move)
-        x[:] = y
-        if p2[0] is not pi:
-            pi, pj = p2
-            x_ref = x.copy()
-            n_rebuilds += 1
-        F, E = F2, E2
-        fnow = _max_norm(F)
-        if log is not None:
-            log(dict(iteration=n_iter, energy=float(E), max_force=fnow, mu=mu_rel, radius=radius,
-                     corrected=n_corrected, factorisations=n_factor))
-        # full steps: go back towards pure Newton; damped ones keep the shift
-        if t == 1.0:
-            mu_rel = max(1e-10, mu_rel * 0.1)
-    return dict(
-        converged=fnow <= fmax,
-        energy=float(E),
-        max_force=fnow,
-        n_iter=n_iter,
-        n_factor=n_factor,
-        n_rebuilds=n_rebuilds,
-        n_corrected=n_corrected,
-        reason=reason if fnow > fmax else "converged",
-        pairs=(pi, pj),
-    )
+            found = self._line_search(H, scale, dx, step, slope, fnorm, e_tol)
+            if found is not None:
+                return found
+            self.radius = self.max_move
+            self.mu_rel *= 100.0
+
+    def _line_search(self, H, scale, dx, step, slope, fnorm, e_tol):
+        """The predictor ``dx`` scaled to the trust radius, bent by the corrector, the radius halved on rejection."""
+        E = self.E
+        for _ in range(_HALVINGS):
+            t = min(1.0, self.radius / step) if step > 0 else 1.0
+            y = self.x + t * dx
+            trial = self.evaluate(y)
+            if trial is not None:
+                F2, E2, p2 = trial
+                if E2 <= E + 1e-4 * t * slope or (abs(E2 - E) <= e_tol and float(np.sqrt((F2 * F2).sum())) < fnorm):
+                    return y, t, step, F2, E2, p2
+                # the straight step is not accepted: follow the curved valley with chord corrector steps
+                bent = self._correct(H, scale, y, F2, fnorm, e_tol)
+                if bent is not None:
+                    self.n_corrected += 1
+                    return (bent[0], t, step) + bent[1:]
+            self.radius = 0.5 * self.radius
+        return None
+
+    def _correct(self, H, scale, y, F2, fnorm, e_tol):
+        """Up to three chord corrector steps from ``y`` on (H + 1e-4 mean|diag H| I); (y, F, E, pairs) if accepted."""
+        if self._corrector is None:
+            try:
+                self._corrector = factorize(H + (_MU_CORRECTOR * scale) * self.eye)
+                self.n_factor += 1
+            except RuntimeError:
+                self._corrector = False
+        if not self._corrector:
+            return None
+        E = self.E
+        trial = None
+        for _c in range(_CORRECTOR_STEPS):
+            dc = self._corrector.solve_checked(F2.ravel()).reshape(-1, 3)
+            cm = _max_norm(dc)
+            y = y + (min(1.0, self.radius / cm) if cm > 0 else 1.0) * dc
+            trial = self.evaluate(y)
+            if trial is None:
+                break
+            F2, E2, p2 = trial
+        if trial is not None and (E2 < E or (abs(E2 - E) <= e_tol and float(np.sqrt((F2 * F2).sum())) < fnorm)):
+            return y, F2, E2, p2
+        return None

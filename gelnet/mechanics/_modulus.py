@@ -11,7 +11,7 @@ import numpy as np
 from .._validation import check_choice, check_float, check_int
 from ..classes import FIGURE_CLASSES, table_masks
 from ..errors import ForceBalanceWarning, GelnetWarning, InvalidInputError, NotConvergedError
-from ._elastic import _blocks, assemble_hessian, bond_terms, forces_from_terms, resolve_network, xi_vector
+from ._elastic import BondTerms, _blocks, assemble_hessian, bond_terms, forces_from_terms, resolve_network, xi_vector
 from ._sparse import factorize
 
 __all__ = ["shear_modulus", "ShearModulus", "ModulusDiagnostics", "prune_dangling"]
@@ -458,67 +458,13 @@ def shear_modulus(
     n_isolated = int((~touched).sum())
     core_nodes = np.flatnonzero(deg > 0)
     u = np.zeros((n, 3))
-    residual, iterations, n_zero, sigma, ncomp = 0.0, 0, None, 0.0, 0
-    if len(core_nodes):
-        remap = np.full(n, -1, dtype=np.int64)
-        remap[core_nodes] = np.arange(len(core_nodes))
-        ci, cj = remap[i[core_bonds]], remap[j[core_bonds]]
-        nc = len(core_nodes)
-        sub = _subterms(t, core_bonds)
-        H = assemble_hessian(ci, cj, _blocks(sub), nc)
-        b = xi_vector(sub, nc, ci, cj)
-        labels = _component_labels(ci, cj, nc)
-        ncomp = int(labels.max()) + 1
-        b = _project_translations(b, labels).ravel()
-        uc, iterations, sigma, n_zero = _solve(H, b, solver, tol, shift, rcond, maxiter, check, func)
-        uc = _project_translations(uc.reshape(nc, 3), labels)
-        bn = np.linalg.norm(b)
-        residual = float(np.linalg.norm(H @ uc.ravel() - b) / bn) if bn > 0 else 0.0
-        u[core_nodes] = uc
-    # dangling particles, in reverse removal order: u_p = u_q + (Xi_p . n / U'') n
-    n_soft = 0
-    for p, q, bnd in reversed(order):
-        k = t.d2U[bnd]
-        nb_ = t.n[bnd]
-        xp = (-c[bnd]) if p == i[bnd] else c[bnd]  # Xi_p . n for this bond alone
-        if k > 0:
-            u[p] = u[q] + (xp / k) * nb_
-        else:
-            n_soft += 1
-            u[p] = u[q]
+    core = _solve_core(t, i, j, core_nodes, core_bonds, n, u, (solver, tol, shift, rcond, maxiter, check, func))
+    residual, iterations, n_zero, sigma, ncomp = core
+    n_soft = _condense_dangling(u, order, t, i, c)
     g_na_b = c * np.einsum("bk,bk->b", t.n, u[j] - u[i]) / V
     born_b = t.born / V
     stress_b = t.stress_yy / V
-    # force balance: the net force against the bonds' force scale (contact stiffness x particle size; taken at
-    # h = 0, not at the frame's gaps, which a deep overlap makes arbitrarily stiff)
-    with np.errstate(all="ignore"):
-        stiff = np.abs(np.asarray(potential.derivatives(np.zeros(len(i)), frame.radii[i], frame.radii[j])[2],
-                                  dtype=np.float64))
-    stiff = stiff[np.isfinite(stiff) & (stiff > 0)]
-    if not stiff.size:
-        stiff = np.abs(t.d2U[t.d2U != 0])
-    f_ref = float(np.median(stiff)) * float(np.median(frame.radii)) if stiff.size else 0.0
-    imbalance = max_force / f_ref if f_ref > 0 else 0.0
-    G_total = float(born_b.sum() - g_na_b.sum())
-    # force balance only: a negative G = G_A - G_NA alone is no sign of it (G leaves out the stress term, so a
-    # prestressed network at a stable minimum can have G < 0 and G_full > 0)
-    if imbalance > FORCE_BALANCE_TOL:
-        warnings.warn(
-            f"shear_modulus: the frame is far from force balance (max net force {max_force:.3g} = {imbalance:.2g} x "
-            f"the bonds' force scale {f_ref:.3g}; G = {G_total:.4g}{', negative' if G_total < 0 else ''}), so G is "
-            "not the athermal modulus of a minimum. Minimise it first (gelnet.mechanics.minimize; gelnet analyze "
-            "--quench).",
-            ForceBalanceWarning,
-            stacklevel=2,
-        )
-    if residual > max(1e3 * tol, 1e-6):
-        warnings.warn(
-            f"shear_modulus: the non-affine solve left a relative residual {residual:.3g} (max net force "
-            f"{max_force:.3g}): the affine force field has weight on (near-)zero modes of the Hessian. The frame is "
-            "probably not at a mechanical equilibrium of this potential; minimize it first (gelnet.mechanics.minimize).",
-            GelnetWarning,
-            stacklevel=2,
-        )
+    _warn_unbalanced(frame, potential, t, i, j, max_force, float(born_b.sum() - g_na_b.sum()), residual, tol)
     import pandas as pd
 
     per_bond = pd.DataFrame(
@@ -562,6 +508,81 @@ def shear_modulus(
     return res
 
 
+def _solve_core(t, i, j, core_nodes, core_bonds, n, u, options):
+    """The non-affine displacements of the core (dangling trees pruned) into ``u``: H u = Xi on the range of H.
+
+    Returns (residual, iterations, zero modes, shift used, components)."""
+    solver, tol, shift, rcond, maxiter, check, func = options
+    if not len(core_nodes):
+        return 0.0, 0, None, 0.0, 0
+    remap = np.full(n, -1, dtype=np.int64)
+    remap[core_nodes] = np.arange(len(core_nodes))
+    ci, cj = remap[i[core_bonds]], remap[j[core_bonds]]
+    nc = len(core_nodes)
+    sub = _subterms(t, core_bonds)
+    H = assemble_hessian(ci, cj, _blocks(sub), nc)
+    b = xi_vector(sub, nc, ci, cj)
+    labels = _component_labels(ci, cj, nc)
+    ncomp = int(labels.max()) + 1
+    b = _project_translations(b, labels).ravel()
+    uc, iterations, sigma, n_zero = _solve(H, b, solver, tol, shift, rcond, maxiter, check, func)
+    uc = _project_translations(uc.reshape(nc, 3), labels)
+    bn = np.linalg.norm(b)
+    residual = float(np.linalg.norm(H @ uc.ravel() - b) / bn) if bn > 0 else 0.0
+    u[core_nodes] = uc
+    return residual, iterations, n_zero, sigma, ncomp
+
+
+def _condense_dangling(u, order, t, i, c):
+    """Displacements of the dangling particles, in reverse removal order: u_p = u_q + (Xi_p . n / U'') n.
+
+    Returns how many dangling bonds are soft (U'' <= 0: not displaced, G_NA 0)."""
+    n_soft = 0
+    for p, q, bnd in reversed(order):
+        k = t.d2U[bnd]
+        nb_ = t.n[bnd]
+        xp = (-c[bnd]) if p == i[bnd] else c[bnd]  # Xi_p . n for this bond alone
+        if k > 0:
+            u[p] = u[q] + (xp / k) * nb_
+        else:
+            n_soft += 1
+            u[p] = u[q]
+    return n_soft
+
+
+def _warn_unbalanced(frame, potential, t, i, j, max_force, G_total, residual, tol):
+    """ForceBalanceWarning away from force balance; GelnetWarning when the non-affine residual stays high."""
+    # force balance: the net force against the bonds' force scale (contact stiffness x particle size; taken at
+    # h = 0, not at the frame's gaps, which a deep overlap makes arbitrarily stiff)
+    with np.errstate(all="ignore"):
+        stiff = np.abs(np.asarray(potential.derivatives(np.zeros(len(i)), frame.radii[i], frame.radii[j])[2],
+                                  dtype=np.float64))
+    stiff = stiff[np.isfinite(stiff) & (stiff > 0)]
+    if not stiff.size:
+        stiff = np.abs(t.d2U[t.d2U != 0])
+    f_ref = float(np.median(stiff)) * float(np.median(frame.radii)) if stiff.size else 0.0
+    imbalance = max_force / f_ref if f_ref > 0 else 0.0
+    # force balance only: a negative G = G_A - G_NA alone is no sign of it (G leaves out the stress term, so a
+    # prestressed network at a stable minimum can have G < 0 and G_full > 0)
+    if imbalance > FORCE_BALANCE_TOL:
+        warnings.warn(
+            f"shear_modulus: the frame is far from force balance (max net force {max_force:.3g} = {imbalance:.2g} x "
+            f"the bonds' force scale {f_ref:.3g}; G = {G_total:.4g}{', negative' if G_total < 0 else ''}), so G is "
+            "not the athermal modulus of a minimum. Minimise it first (gelnet.mechanics.minimize; gelnet analyze "
+            "--quench).",
+            ForceBalanceWarning,
+            stacklevel=3,
+        )
+    if residual > max(1e3 * tol, 1e-6):
+        warnings.warn(
+            f"shear_modulus: the non-affine solve left a relative residual {residual:.3g} (max net force "
+            f"{max_force:.3g}): the affine force field has weight on (near-)zero modes of the Hessian. The frame is "
+            "probably not at a mechanical equilibrium of this potential; minimize it first (gelnet.mechanics.minimize).",
+            GelnetWarning,
+            stacklevel=3,
+        )
+
+
 def _max_norm(v) -> float:
     """Largest row norm of (n, 3) ``v`` without overflowing where |v|^2 would (forces of deep overlaps)."""
     if not len(v):
@@ -573,8 +594,6 @@ def _max_norm(v) -> float:
 
 
 def _subterms(t, mask):
-    from ._elastic import BondTerms
-
     return BondTerms(
         t.i[mask], t.j[mask], t.vectors[mask], t.r[mask], t.n[mask], t.h[mask], t.U[mask], t.dU[mask], t.d2U[mask], t.volume
     )

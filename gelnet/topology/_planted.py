@@ -7,7 +7,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._validation import check_choice, check_float, check_int, check_rng
+from ..box import Box
+from ..datasets import demo_gel
 from ..errors import InvalidInputError, NotConvergedError
+from ..frame import Frame
+from ._bridges import bridges
+from ._contacts import contact_network
 
 __all__ = ["PlantedGel", "planted_gel", "score_partition", "BLOB_KINDS"]
 
@@ -55,7 +60,6 @@ class PlantedGel:
 
     def network(self):
         """The contact network of the frame at the planted ``delta``."""
-        from ._contacts import contact_network
 
         return contact_network(self.frame, delta=self.delta)
 
@@ -159,9 +163,6 @@ def _rcp_blob(n, bimodal, rng, delta):
 
 
 def _gel_source(source, delta):
-    from ..datasets import demo_gel
-    from ._contacts import contact_network
-
     frame = demo_gel() if source is None else source
     net = contact_network(frame, delta=delta)
     return frame, net
@@ -326,10 +327,49 @@ def planted_gel(
     >>> int(((g.labels[net.i] != g.labels[net.j])).sum()) == len(g.junctions)
     True
     """
-    import pandas as pd
-    from scipy.spatial import cKDTree
-
     func = "planted_gel"
+    n_blobs, (lo, hi), (blo, bhi), packing, delta, margin = _planted_options(
+        func, kind, topology, gel_cut, n_blobs, sizes, bonds, packing, delta, margin
+    )
+    rng = check_rng(seed, func)
+    int_seed = int(rng.integers(0, 2**31 - 1))
+    rng = np.random.default_rng(int_seed)
+    src = _gel_source(source, delta - margin) if kind == "gel" else None
+
+    blob_sizes = rng.integers(lo, hi + 1, n_blobs)
+    blobs = []
+    for n in blob_sizes:
+        if kind == "fcc":
+            blobs.append(_fcc_blob(int(n), 2.0 if bimodal and rng.random() < 0.5 else 1.0, rng))
+        elif kind == "rcp":
+            blobs.append(_rcp_blob(int(n), bimodal, rng, delta - margin))
+        else:
+            blobs.append(_gel_blob(int(n), src, rng, gel_cut))
+    all_rad = np.concatenate([b[1] for b in blobs])
+    L = float(((4.0 / 3.0) * np.pi * (all_rad**3).sum() / packing) ** (1.0 / 3.0))
+    if topology == "chain":
+        pairs = [(b - 1, b) for b in range(1, n_blobs)]
+    else:
+        pairs = [(int(rng.integers(0, b)), b) for b in range(1, n_blobs)]
+    n_of = {tuple(sorted(p)): int(rng.integers(blo, bhi + 1)) for p in pairs}
+    placed = _place_blobs(blobs, pairs, n_of, topology, L, float(all_rad.max()), delta, margin, rng, func)
+
+    labels = np.concatenate([np.full(len(blobs[b][0]), b, dtype=np.int64) for b in range(n_blobs)])
+    pos = np.concatenate([placed[b][0] for b in range(n_blobs)])
+    rad = np.concatenate([placed[b][1] for b in range(n_blobs)])
+    pos = pos + rng.random(3) * L
+    box = Box.cube(L)
+    pos = box.wrap(pos)
+    typeid = (rad > 1.5).astype(np.int64)
+    frame = Frame(pos, rad, box, typeid=typeid, types=("S", "L"))
+    junctions = _junction_table(frame, labels, n_of, float(all_rad.max()), delta, func)
+    params = dict(kind=kind, gel_cut=gel_cut, n_blobs=n_blobs, sizes=(lo, hi), bonds=(blo, bhi), bimodal=bimodal, topology=topology,
+                  packing=packing, delta=delta, margin=margin, seed=int_seed)
+    return PlantedGel(frame, labels, junctions, kind, delta, params)
+
+
+def _planted_options(func, kind, topology, gel_cut, n_blobs, sizes, bonds, packing, delta, margin):
+    """Validated options of :func:`planted_gel`: n_blobs, (lo, hi), (blo, bhi), packing, delta, margin."""
     check_choice(kind, "kind", func, BLOB_KINDS)
     check_choice(topology, "topology", func, ("chain", "tree"))
     check_choice(gel_cut, "gel_cut", func, ("dense", "bfs"))
@@ -347,28 +387,12 @@ def planted_gel(
     packing = check_float(packing, "packing", func, low=0.0, high=0.3, low_inclusive=False)
     delta = check_float(delta, "delta", func, low=0.0, low_inclusive=False)
     margin = check_float(margin, "margin", func, low=0.0, high=delta, low_inclusive=False, high_inclusive=False)
-    rng = check_rng(seed, func)
-    int_seed = int(rng.integers(0, 2**31 - 1))
-    rng = np.random.default_rng(int_seed)
-    src = _gel_source(source, delta - margin) if kind == "gel" else None
+    return n_blobs, (lo, hi), (blo, bhi), packing, delta, margin
 
-    blob_sizes = rng.integers(lo, hi + 1, n_blobs)
-    blobs = []
-    for n in blob_sizes:
-        if kind == "fcc":
-            blobs.append(_fcc_blob(int(n), 2.0 if bimodal and rng.random() < 0.5 else 1.0, rng))
-        elif kind == "rcp":
-            blobs.append(_rcp_blob(int(n), bimodal, rng, delta - margin))
-        else:
-            blobs.append(_gel_blob(int(n), src, rng, gel_cut))
-    all_rad = np.concatenate([b[1] for b in blobs])
-    rmax = float(all_rad.max())
-    L = float(((4.0 / 3.0) * np.pi * (all_rad**3).sum() / packing) ** (1.0 / 3.0))
-    if topology == "chain":
-        pairs = [(b - 1, b) for b in range(1, n_blobs)]
-    else:
-        pairs = [(int(rng.integers(0, b)), b) for b in range(1, n_blobs)]
-    n_of = {tuple(sorted(p)): int(rng.integers(blo, bhi + 1)) for p in pairs}
+
+def _place_blobs(blobs, pairs, n_of, topology, L, rmax, delta, margin, rng, func):
+    """Blob b of each joined pair translated next to its partner (``pairs`` and ``n_of`` updated when a tree blob
+    attaches elsewhere); returns {blob: (positions, radii)}."""
 
     def clear(Q, rq, b, partner):
         """Exactly the planted bonds with the partner, none with any other placed blob, margins clear (periodic)."""
@@ -421,19 +445,16 @@ def planted_gel(
         if Q is None:
             raise NotConvergedError(f"{func} could not place blob {b}; try another seed or a lower packing.")
         placed[b] = (Q, blobs[b][1])
+    return placed
 
-    labels = np.concatenate([np.full(len(blobs[b][0]), b, dtype=np.int64) for b in range(n_blobs)])
-    pos = np.concatenate([placed[b][0] for b in range(n_blobs)])
-    rad = np.concatenate([placed[b][1] for b in range(n_blobs)])
-    pos = pos + rng.random(3) * L
-    from ..box import Box
-    from ..frame import Frame
 
-    box = Box.cube(L)
-    pos = box.wrap(pos)
-    typeid = (rad > 1.5).astype(np.int64)
-    frame = Frame(pos, rad, box, typeid=typeid, types=("S", "L"))
-    # the junction table from the construction: pairs of different blobs within delta (minimum image)
+def _junction_table(frame, labels, n_of, rmax, delta, func):
+    """The junction table from the construction: pairs of different blobs within delta (minimum image)."""
+    import pandas as pd
+    from scipy.spatial import cKDTree
+
+    pos, rad, box = frame.positions, frame.radii, frame.box
+    L = box.Lx
     tree = cKDTree(np.mod(pos + L / 2.0, L), boxsize=L)
     cand = tree.query_pairs(2.0 * rmax + delta, output_type="ndarray")
     cand = cand[labels[cand[:, 0]] != labels[cand[:, 1]]]
@@ -450,9 +471,7 @@ def planted_gel(
     counts = junctions.groupby(["blob_a", "blob_b"]).size().to_dict() if len(junctions) else {}
     if counts != n_of:  # pragma: no cover - guarded by the placement checks
         raise NotConvergedError(f"{func}: junction bonds {counts} differ from the planted {n_of}.")
-    params = dict(kind=kind, gel_cut=gel_cut, n_blobs=n_blobs, sizes=(lo, hi), bonds=(blo, bhi), bimodal=bimodal, topology=topology,
-                  packing=packing, delta=delta, margin=margin, seed=int_seed)
-    return PlantedGel(frame, labels, junctions, kind, delta, params)
+    return junctions
 
 
 def score_partition(planted: PlantedGel, labels, network=None) -> dict:
@@ -485,7 +504,6 @@ def score_partition(planted: PlantedGel, labels, network=None) -> dict:
     """
     from sklearn.metrics import adjusted_rand_score
 
-    from ._bridges import bridges
 
     func = "score_partition"
     if not isinstance(planted, PlantedGel):

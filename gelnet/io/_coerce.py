@@ -1,7 +1,8 @@
 """One way in for systems: :func:`as_frame` coerces the ways a system can be given into a :class:`~gelnet.Frame`.
 
 It lives in :mod:`gelnet.io` (not beside ``Frame``) because it uses the readers' converters: the data model
-imports nothing of io (docs/design.md, package map).
+imports nothing of io (docs/design.md, package map). The converters import their third-party readers (gsd,
+MDAnalysis, pandas) only when called.
 """
 
 from __future__ import annotations
@@ -13,6 +14,9 @@ import numpy as np
 from ..box import Box
 from ..errors import InvalidInputError
 from ..frame import Frame
+from ._gsd import frame_from_gsd
+from ._mdanalysis import frame_from_atomgroup
+from ._table import frames_from_dataframe
 
 __all__ = ["as_frame"]
 
@@ -34,16 +38,10 @@ def as_frame(system: Any, func: str = "this function", *, radius=None) -> Frame:
         return Frame(positions, radii, box)
     mod = type(system).__module__
     if mod.startswith("gsd"):
-        from ._gsd import frame_from_gsd
-
         return frame_from_gsd(system, radius=radius)
     if mod.startswith("MDAnalysis"):
-        from ._mdanalysis import frame_from_atomgroup
-
         return frame_from_atomgroup(getattr(system, "atoms", system), radius=radius)
     if mod.startswith("pandas"):
-        from ._table import frames_from_dataframe
-
         frames = frames_from_dataframe(system, radius=radius)
         if len(frames) != 1:
             raise InvalidInputError(

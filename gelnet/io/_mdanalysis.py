@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from ..box import Box
-from ..errors import InvalidInputError
+from ..errors import CorruptFileError, InvalidInputError
 from ..frame import Frame
 from ._common import resolve_box, resolve_radius, type_table
 from ._gsd import GSD_MAGIC
@@ -178,8 +178,6 @@ class MDAnalysisReader:
                 raise
             except Exception as exc:
                 _collect_leaked_handles()  # MDAnalysis leaves the file open when its parser fails
-                from ..errors import CorruptFileError
-
                 raise CorruptFileError(
                     f"MDAnalysis could not read {self.path!r}"
                     + (f" with topology {os.fspath(topology)!r}" if topology is not None else "")

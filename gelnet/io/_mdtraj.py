@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from ..box import Box
-from ..errors import CorruptFileError, InvalidInputError
+from ..errors import CorruptFileError, InvalidInputError, MissingDependencyError
 from ..frame import Frame
 from ._common import resolve_box, resolve_radius, type_table
 from ._registry import register_reader, require
@@ -125,9 +125,7 @@ class MDTrajReader:
                     self._traj = md.load(self.path, **load_kwargs)
             except (FileNotFoundError, PermissionError):
                 raise
-            except ImportError as exc:
-                from ..errors import MissingDependencyError
-
+            except ImportError as exc:  # a format's own dependency, imported inside mdtraj (not one require covers)
                 pkg = {"tables": "tables", "netCDF4": "netCDF4"}.get(exc.name or "", exc.name or "tables")
                 raise MissingDependencyError(
                     f"mdtraj needs the optional package {pkg!r} to read {self.path!r} ({exc}). "

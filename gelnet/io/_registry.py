@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import builtins
-import importlib
 import os
+import warnings
 from dataclasses import dataclass
 from typing import Any, Callable
 
-from ..errors import InvalidInputError, MissingDependencyError, MissingFileError, NotAFileError, UnknownFormatError
+from ..errors import GelnetWarning, InvalidInputError, MissingFileError, NotAFileError, UnknownFormatError
+from ..lib.optional import require  # io's name for it (readers import it from here)
 
 __all__ = ["register_reader", "known_formats", "detect_format", "get_reader", "ReaderSpec", "require", "check_input_file"]
 
@@ -118,10 +119,6 @@ def _load_entry_points() -> None:
         try:
             obj = ep.load()
         except Exception as exc:  # a broken plugin must not break the built-in readers
-            import warnings
-
-            from ..errors import GelnetWarning
-
             warnings.warn(
                 f"The gelnet reader plugin {ep.name!r} ({ep.value}) failed to load: {exc!r}. It is skipped.",
                 GelnetWarning,
@@ -200,14 +197,3 @@ def check_input_file(path) -> None:
         raise NotAFileError(
             f"{path!r} is a directory, not a trajectory or table file: give a file inside it (e.g. its .gsd)."
         )
-
-
-def require(module: str, package: str, feature: str):
-    """Import an optional module, or raise MissingDependencyError naming the pip package."""
-    try:
-        return importlib.import_module(module)
-    except ImportError as exc:
-        raise MissingDependencyError(
-            f"{feature} needs the optional package {package!r}, which could not be imported ({exc}). "
-            f"Install it with: pip install {package}  (or pip install 'gelnet[all]')."
-        ) from exc

@@ -10,7 +10,7 @@ import numpy as np
 
 from ..errors import FrameIndexError, InvalidInputError
 from ..frame import Frame
-from ._registry import check_input_file, detect_format, get_reader
+from ._registry import _unknown, check_input_file, detect_format, get_reader
 
 __all__ = ["Trajectory", "open", "read_frame"]
 
@@ -233,8 +233,6 @@ def _resolve_source(path, format):
         elif mod.startswith("mdtraj"):
             format = "mdtraj"
         else:
-            from ._registry import _unknown
-
             raise _unknown(
                 f"gelnet.io.open takes a path or an in-memory source (DataFrame, gsd trajectory, MDAnalysis Universe, "
                 f"mdtraj Trajectory). Got {type(path).__name__}."

@@ -7,6 +7,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
+from .._atomic import _fault_point, atomic_path
 from .._validation import check_choice
 from .._version import __version__
 from ..errors import InvalidInputError
@@ -182,8 +183,6 @@ def write_gsd(
     logs = _per_frame(log, nf, "log")
     any_images = any(f.images is not None for f in frames)
     any_vel = any(f.velocities is not None for f in frames)
-
-    from .._atomic import _fault_point, atomic_path
 
     with atomic_path(os.fspath(path)) as tmp:
         with fl.open(

@@ -31,6 +31,7 @@ from .._validation import check_float
 from ..errors import EmptyNetworkError, InvalidInputError
 from ..frame import require_particles
 from ..io import as_frame
+from ..topology import contact_network
 from ._potentials import check_potential, finite_derivatives
 
 __all__ = ["BondTerms", "bond_terms", "hessian", "affine_force_field", "born_modulus", "resolve_network"]
@@ -59,8 +60,6 @@ def resolve_network(frame, potential, network, delta, func):
                     f"(e.g. Morse, or HarmonicSpring(cutoff=...)). Got {potential!r}."
                 )
         delta = check_float(delta, "delta", func, low=0.0)
-        from ..topology import contact_network
-
         net = contact_network(frame, delta=delta)
         i, j = np.asarray(net.i, dtype=np.int64), np.asarray(net.j, dtype=np.int64)
     if len(i) == 0:

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import importlib
-
 import numpy as np
 
 from ..classes import table_masks
 from .._validation import check_choice, check_float
-from ..errors import InvalidInputError, MissingDependencyError
+from ..errors import InvalidInputError
+from . import _bridges, _clusters
 from ._centrality import edge_betweenness, top_fraction
 from ._contacts import contact_network
 from ._network import ContactNetwork
@@ -17,20 +16,6 @@ from ._tetrahedra import bipyramids, tetrahedra
 __all__ = ["bond_table", "class_masks", "class_overlaps", "class_composition"]
 
 CLASSES = ("tetrahedra", "bipyramids", "ebc", "bridges")
-
-
-def _optional_module(name: str):
-    """gelnet.topology._bridges / ._clusters, or a clear error while the module does not exist."""
-    full = f"gelnet.topology.{name}"
-    try:
-        return importlib.import_module(full)
-    except ModuleNotFoundError as exc:
-        if exc.name != full:
-            raise
-        raise MissingDependencyError(
-            f"bond_table(classes=(..., 'bridges')) needs {full} (clusters and bridges), which is not part of this "
-            "gelnet yet. Ask for classes=('tetrahedra', 'bipyramids', 'ebc') for now."
-        ) from None
 
 
 def bond_table(
@@ -144,9 +129,8 @@ def bond_table(
         cols["ebc"] = b
         cols["high_ebc"] = top_fraction(b, fraction)
     if "bridges" in classes:
-        mod = _optional_module("_bridges")
         if labels is None:
-            labels = _optional_module("_clusters").clusters(network, seed=seed, **(cluster_options or {}))
+            labels = _clusters.clusters(network, seed=seed, **(cluster_options or {}))
         confidence = getattr(labels, "bridge_agreement", None)
         labels = np.asarray(getattr(labels, "labels", labels))
         if labels.shape != (network.n_particles,):
@@ -155,7 +139,7 @@ def bond_table(
             )
         cols["cluster_i"] = labels[network.i]
         cols["cluster_j"] = labels[network.j]
-        cols["bridge"] = pd.Categorical(np.asarray(mod.bridges(network, labels)), categories=["none", "SB", "MB"])
+        cols["bridge"] = pd.Categorical(np.asarray(_bridges.bridges(network, labels)), categories=["none", "SB", "MB"])
         cols["bridge_confidence"] = (np.full(network.n_bonds, np.nan) if confidence is None
                                      else np.asarray(confidence, dtype=np.float64))
     table = pd.DataFrame(cols)

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from .._validation import check_array, check_int, check_rng
-from ..errors import EmptyNetworkError, InvalidInputError, MissingDependencyError
+from ..errors import EmptyNetworkError, InvalidInputError
+from ..lib.optional import require
 from ._network import ContactNetwork
 from ._walks import random_walks
 
@@ -33,13 +34,7 @@ class _WalkCorpus:
 
 
 def _word2vec():
-    try:
-        from gensim.models import Word2Vec
-    except ImportError:  # pragma: no cover - depends on the environment
-        raise MissingDependencyError(
-            "node_embedding needs gensim (word2vec). Install it with `pip install gelnet[clusters]` or `pip install gensim`."
-        ) from None
-    return Word2Vec
+    return require("gensim.models", "gensim", "node_embedding (word2vec)").Word2Vec
 
 
 def node_embedding(

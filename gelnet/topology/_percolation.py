@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._validation import check_float
+from ._contacts import contact_network
 from ._network import ContactNetwork
 
 __all__ = ["Percolation", "percolation_dimension", "percolation_time"]
@@ -156,8 +157,8 @@ def percolation_time(trajectory, *, delta: float = 0.05, origin: float | None = 
     import pandas as pd
     from tqdm.auto import tqdm
 
+    # the trajectory layer sits above topology (it imports it): imported at call time, not at import
     from .._trajectory_analysis import as_source, select_frames
-    from ._contacts import contact_network
 
     func = "percolation_time"
     delta = check_float(delta, "delta", func, low=0.0, low_inclusive=False)

@@ -22,6 +22,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import _walk_numba  # numba kernel: compiled on first call, cached on disk
+
 __all__ = ["walks_numba", "walks_python"]
 
 _MASK = (1 << 64) - 1
@@ -31,17 +33,6 @@ _M1 = 0xBF58476D1CE4E5B9
 _M2 = 0x94D049BB133111EB
 _TO_UNIT = 1.0 / 9007199254740992.0  # 2**-53
 
-_NUMBA = None
-
-
-def _kernels():
-    """Import (once, lazily) the numba kernel; compiled on first call and cached on disk."""
-    global _NUMBA
-    if _NUMBA is None:
-        from ._walk_numba import walks
-
-        _NUMBA = walks
-    return _NUMBA
 
 
 def walks_numba(indptr, indices, starts, walk_length, key, inv_p, inv_q, second_order):
@@ -66,8 +57,7 @@ def walks_numba(indptr, indices, starts, walk_length, key, inv_p, inv_q, second_
     -------
     (n_walks, walk_length) int64, padded with -1 after a node without neighbours.
     """
-    kern = _kernels()
-    return kern(
+    return _walk_numba.walks(
         np.ascontiguousarray(indptr, dtype=np.int64),
         np.ascontiguousarray(indices, dtype=np.int64),
         np.ascontiguousarray(starts, dtype=np.int64),

@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 
 import gelnet
-from gelnet.errors import InvalidInputError, MissingDependencyError
+from gelnet.errors import InvalidInputError
 from gelnet.topology import (
     ContactNetwork,
     bipyramids,
@@ -93,13 +93,6 @@ def test_bridges_with_given_labels(network):
     assert ((t["bridge"] != "none").to_numpy() == cross).all()
     # two clusters joined by several bonds: all MB
     assert set(t.loc[cross, "bridge"].astype(str)) == {"MB"}
-
-
-def test_missing_bridges_module_is_a_clear_error():
-    from gelnet.topology._classify import _optional_module
-
-    with pytest.raises(MissingDependencyError, match="not part of this gelnet yet"):
-        _optional_module("_no_such_module")
 
 
 def test_class_overlaps_brute_force(network, rng):

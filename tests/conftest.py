@@ -32,7 +32,9 @@ HOOMD_REQUIRED = _hoomd_required()
 
 
 def _is_hoomd_skip(report) -> bool:
-    """A skip whose reason names HOOMD (the reason only: paths may contain the word)."""
+    """A skip whose reason names HOOMD (the reason only: paths may contain the word); an xfail is no skip."""
+    if hasattr(report, "wasxfail"):
+        return False
     lr = report.longrepr
     reason = lr[2] if isinstance(lr, tuple) and len(lr) == 3 else str(lr or "")
     return "hoomd" in str(reason).lower()

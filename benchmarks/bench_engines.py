@@ -44,10 +44,10 @@ def scenes(quick: bool):
 def time_embedded(scene, steps: int, threads: int) -> tuple[int, float]:
     import numba
 
-    from gelnet.sim._engine import _Run
+    from gelnet.sim.engines.embedded import EmbeddedRun
 
     numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
-    r = _Run(scene, Path(tempfile.mkdtemp()), progress=False)
+    r = EmbeddedRun(scene, Path(tempfile.mkdtemp()), progress=False)
     r.place()
     r.stage_index = 1
     r.enter_stage()
@@ -61,11 +61,11 @@ def time_hoomd(scene, steps: int, backend: str = "auto") -> tuple[int, float, st
     """HOOMD-blue on the CPU (one core for a serial build): (particles, wall seconds, backend used)."""
     import hoomd
 
-    from gelnet.sim import _hoomd as H
-    from gelnet.sim._engine import _Run
+    from gelnet.sim.engines import hoomd as H
+    from gelnet.sim.engines.embedded import EmbeddedRun
 
     plan = H.hoomd_plan(scene, features=H.detect_features(hoomd), backend=backend)
-    r = _Run(scene, Path(tempfile.mkdtemp()), progress=False)
+    r = EmbeddedRun(scene, Path(tempfile.mkdtemp()), progress=False)
     r.place()
     names = [H.ENGINE_TYPES[int(t)] for t in r.sysd["typ"]]
     sim = hoomd.Simulation(device=hoomd.device.CPU(), seed=plan.seed)
@@ -82,10 +82,10 @@ def time_hoomd(scene, steps: int, backend: str = "auto") -> tuple[int, float, st
 
 
 def time_lammps_here(scene, steps: int, neighbor: str = "multi") -> tuple[int, float, int]:
-    from gelnet.sim._lammps import _cmd, _LammpsRun
+    from gelnet.sim.engines.lammps import LammpsRun, _cmd
 
     out = Path(tempfile.mkdtemp())
-    r = _LammpsRun(scene, out, progress=False, drop_lubrication=False, neighbor=neighbor)
+    r = LammpsRun(scene, out, progress=False, drop_lubrication=False, neighbor=neighbor)
     r.open()
     try:
         r.start_fresh()
@@ -103,7 +103,7 @@ def time_lammps_here(scene, steps: int, neighbor: str = "multi") -> tuple[int, f
 
 
 def time_lammps_mpi(scene, steps: int, np_: int, neighbor: str) -> tuple[int, float]:
-    from gelnet.sim._lammps import mpi_library, mpiexec
+    from gelnet.sim.engines.lammps import mpi_library, mpiexec
 
     spec = Path(tempfile.mkdtemp()) / "scene.toml"
     spec.write_text(scene.to_toml())

@@ -56,7 +56,7 @@ def _best_segment(scene, steps, repeats, threads):
     """
     import numba
 
-    from gelnet.sim import _engine as E
+    from gelnet.sim.engines import embedded as E
 
     old = E.PARALLEL_MIN_PARTICLES, E.ADAPTIVE_THREADS
     k = numba.get_num_threads()
@@ -64,7 +64,7 @@ def _best_segment(scene, steps, repeats, threads):
     numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
     try:
         with tempfile.TemporaryDirectory() as tmp:
-            r = E._Run(scene, Path(tmp), progress=False)
+            r = E.EmbeddedRun(scene, Path(tmp), progress=False)
             r.place()
             r.stage_index = 1
             r.enter_stage()
@@ -136,7 +136,7 @@ def main(argv=None):
     load = os.getloadavg()
     print(f"\nmachine: {os.cpu_count()} cores, load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}; "
           f"thread rows are the best of {reps} segments; 'auto' = numba's default threads with the engine's small-system rule "
-          "(one thread below gelnet.sim._engine.PARALLEL_MIN_PARTICLES). LAMMPS: benchmarks/bench_engines.py")
+          "(one thread below gelnet.sim.engines.embedded.PARALLEL_MIN_PARTICLES). LAMMPS: benchmarks/bench_engines.py")
 
 
 if __name__ == "__main__":

@@ -93,7 +93,7 @@ def _api(traj: Path, out: Path) -> None:
 def _engines():
     engines = ["embedded"]
     try:
-        from gelnet.sim import _lammps  # noqa: F401
+        from gelnet.sim.engines import lammps  # noqa: F401
         import lammps  # noqa: F401
         engines.append("lammps")
     except Exception:

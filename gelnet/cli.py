@@ -199,7 +199,7 @@ def _cmd_simulate(args, rest) -> int:
 
 def _cmd_selftest(args) -> int:
     """``gelnet selftest``: exit 0 pass, 1 a check failed, 2 the engine is not available here."""
-    from .sim._selftest import selftest
+    from .sim import selftest
 
     return int(selftest(args.engine, quick=args.quick).exit_code)
 
@@ -262,6 +262,22 @@ def _cmd_reproduce(args) -> int:
 
 
 # ---------------------------------------------------------------------- parser
+class _EngineNames:
+    """``--engine`` choices: the engine registry (gelnet.sim.engines.ENGINES), imported only when an --engine is
+    checked or help is printed (gelnet.sim is not imported to build the parser)."""
+
+    def _names(self):
+        from .sim.engines import ENGINES
+
+        return ENGINES
+
+    def __contains__(self, name):
+        return name in self._names()
+
+    def __iter__(self):
+        return iter(self._names())
+
+
 def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="gelnet", description="Structure and mechanics of colloidal gels.")
     ap.add_argument("--version", action="version", version=f"gelnet {__version__}")
@@ -324,7 +340,7 @@ def _parser() -> argparse.ArgumentParser:
     sub.add_parser("simulate", help="run a simulation scene (gelnet simulate --help)", add_help=False)
 
     p = sub.add_parser("selftest", help="check an engine's forces against the CM-DPD formulas and run a small gel")
-    p.add_argument("--engine", default="embedded", choices=("embedded", "lammps", "hoomd"))
+    p.add_argument("--engine", default="embedded", choices=_EngineNames())
     p.add_argument("--quick", action="store_true", help="a smaller, shorter smoke run")
 
     p = sub.add_parser("demo", help="make the small demo gel and analyse it")
@@ -340,7 +356,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--systems", default="small,bimodal,large", help="comma-separated subset of small,bimodal,large")
     p.add_argument("--sim-seeds", default="1,2", help="comma-separated simulation seeds")
     p.add_argument("--cluster-seeds", default="0,1,2", help="comma-separated clustering seeds")
-    p.add_argument("--engine", default="embedded", choices=("embedded", "lammps", "hoomd"))
+    p.add_argument("--engine", default="embedded", choices=_EngineNames())
     p.add_argument("--quiet", action="store_true")
     return ap
 

@@ -413,13 +413,13 @@ def _positions(path):
 
 @pytest.mark.parametrize("style", ["KeyboardInterrupt", "numba SystemError"])
 def test_interrupted_simulate_exits_130_and_resumes(tmp_path, monkeypatch, capsys, tiny_scene_file, style):
-    import gelnet.sim._engine as eng
+    import gelnet.sim.engines.embedded as eng
 
     clean = tmp_path / "clean"
     assert main(["simulate", "--scene", str(tiny_scene_file), "--out", str(clean), "--quiet"]) == 0
     n_calls = {"n": 0}
     stop = int(np.random.default_rng(_SEED).integers(2, 6))
-    original = eng._Run.advance
+    original = eng.EmbeddedRun.advance
 
     def advance(self, n):
         n_calls["n"] += 1
@@ -432,7 +432,7 @@ def test_interrupted_simulate_exits_130_and_resumes(tmp_path, monkeypatch, capsy
                 raise SystemError("<numba.core.dispatcher> returned a result with an exception set") from exc
         return original(self, n)
 
-    monkeypatch.setattr(eng._Run, "advance", advance)
+    monkeypatch.setattr(eng.EmbeddedRun, "advance", advance)
     out = tmp_path / "run"
     capsys.readouterr()
     rc = main(["simulate", "--scene", str(tiny_scene_file), "--out", str(out), "--quiet"])
@@ -440,7 +440,7 @@ def test_interrupted_simulate_exits_130_and_resumes(tmp_path, monkeypatch, capsy
     assert rc == 130 and len(err) == 1 and "--resume" in err[0], (stop, err)
     with np.load(out / eng.CHECKPOINT) as z:  # a valid checkpoint of this run
         assert str(z["run_id"]) == gelnet.sim.Scene.from_toml(tiny_scene_file).run_id
-    monkeypatch.setattr(eng._Run, "advance", original)
+    monkeypatch.setattr(eng.EmbeddedRun, "advance", original)
     assert main(["simulate", "--scene", str(tiny_scene_file), "--out", str(out), "--quiet", "--resume"]) == 0
     got, want = _positions(out / "trajectory.gsd"), _positions(clean / "trajectory.gsd")
     assert len(got) == len(want) and all(np.array_equal(a, b) for a, b in zip(got, want))

@@ -1,16 +1,20 @@
-"""Simulation of colloidal gels: scenes, placement and the embedded CM-DPD engine.
+"""Simulation of colloidal gels: scenes, placement and the engines (embedded CM-DPD, LAMMPS, HOOMD-blue).
 
-A :class:`Scene` describes a run (system, interactions, protocol, output, engine, fidelity);
-:func:`run` executes it with the embedded numba engine and writes HOOMD-schema GSD files that
-:mod:`gelnet.io` reads back. ``main_simulate`` is the ``gelnet simulate`` command line.
+A :class:`Scene` (:mod:`.scene`) describes a run (system, interactions, protocol, output, engine, fidelity);
+:mod:`.protocol` derives what every engine needs from it (stages, particles, pair table, the seeded start);
+:func:`run` dispatches it to an engine of the registry (:mod:`.engines`), which writes the run directory
+(:mod:`.rundir`: scene.toml, HOOMD-schema GSD files that :mod:`gelnet.io` reads back, run.json, checkpoints).
+``main_simulate`` is the ``gelnet simulate`` command line.
 
-Nothing here imports numba until a run starts.
+Nothing here imports numba, LAMMPS or HOOMD-blue until a run starts.
 """
 
 from ._cli import main_simulate
-from ._engine import SimulationError, SimulationResult, Stage, contact_stability, run, stages
 from ._placement import PlacementError, random_placement
-from ._scene import (
+from .engines.base import run
+from .protocol import Stage, contact_stability, stages
+from .rundir import SimulationError, SimulationResult
+from .scene import (
     Interactions,
     Output,
     Protocol,

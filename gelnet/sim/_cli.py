@@ -8,12 +8,17 @@ from pathlib import Path
 
 __all__ = ["main_simulate"]
 
-# command-line engine options and the engines that take them
-_ENGINE_OPTIONS = {"lammps": ("np", "drop_lubrication"), "hoomd": ("device",)}
+
+def _engines_taking(option: str) -> list[str]:
+    """The engines whose ``engine_options`` include ``option``."""
+    from .engines import ENGINES, get_engine
+
+    return [e for e in ENGINES if option in get_engine(e).options]
 
 
 def _parser() -> argparse.ArgumentParser:
-    from ._scene import ENGINES, list_scenes
+    from .engines import ENGINES
+    from .scene import list_scenes
 
     p = argparse.ArgumentParser(
         prog="gelnet simulate",
@@ -44,8 +49,9 @@ def main_simulate(argv: list[str] | None = None) -> int:
     ``--resume`` continues the run).
     """
     from ..errors import GelnetError
-    from ._engine import run
-    from ._scene import load_scene
+    from .engines import get_engine
+    from .engines.base import run
+    from .scene import load_scene
 
     args = _parser().parse_args(argv)
     try:
@@ -64,11 +70,10 @@ def main_simulate(argv: list[str] | None = None) -> int:
             opts["drop_lubrication"] = True
         if args.device is not None:
             opts["device"] = args.device
-        wrong = [k for k in opts if k not in _ENGINE_OPTIONS.get(engine, ())]
+        wrong = [k for k in opts if k not in get_engine(engine).options]
         if wrong:
             print(f"gelnet simulate: error: --{wrong[0].replace('_', '-')} is an option of the "
-                  f"{' / '.join(e for e, o in _ENGINE_OPTIONS.items() if wrong[0] in o)} engine, not of {engine!r}.",
-                  file=sys.stderr)
+                  f"{' / '.join(_engines_taking(wrong[0]))} engine, not of {engine!r}.", file=sys.stderr)
             return 2
         try:
             result = run(scene, engine=args.engine, out=args.out, resume=args.resume, progress=not args.quiet,
@@ -77,9 +82,10 @@ def main_simulate(argv: list[str] | None = None) -> int:
             # a Ctrl-C that lands inside a numba kernel comes out as a SystemError chained to the KeyboardInterrupt
             if not _interrupted(exc):
                 raise
-            from ._engine import CHECKPOINT, _default_out
+            from .engines.embedded import CHECKPOINT
+            from .rundir import default_out
 
-            out = _default_out(scene) if args.out is None else args.out
+            out = default_out(scene) if args.out is None else args.out
             has_ck = (Path(out) / CHECKPOINT).is_file()
             again = list(sys.argv[2:] if argv is None else argv)
             if args.out is None:
@@ -120,7 +126,7 @@ def _summary(result):
     from ..box import Box
     from ..frame import Frame
     from ._analysis import gel_summary
-    from ._scene import Scene
+    from .scene import Scene
 
     scene = Scene.from_toml(result.scene_file)
     with gsd.hoomd.open(str(result.trajectory), "r") as t:

@@ -16,10 +16,10 @@ import numpy as np
 
 from .._validation import check_choice
 from ..errors import MissingDependencyError
+from .engines import ENGINES, get_engine
+from .protocol import stages
 
-__all__ = ["selftest", "SelftestResult", "SelftestRow", "main_selftest"]
-
-ENGINES = ("embedded", "lammps", "hoomd")
+__all__ = ["selftest", "SelftestResult", "SelftestRow"]
 EXIT_PASS, EXIT_FAIL, EXIT_UNAVAILABLE = 0, 1, 2
 
 
@@ -114,59 +114,16 @@ def _bead_pair(ia, st, a_c, h, ev=0.0):
 
 
 # ---------------------------------------------------------------------- engines
-def _embedded_adapter(scene, stage, pos, typ, box, *, vel=None):
-    """Temporary stand-in for ``gelnet.sim._engine.pair_forces_on`` (the engine interface), kT = 0."""
-    from . import _reference as R
-    from ._engine import build_system, pair_table
-    from ._kernels_meta import P_KT
-
-    tab, prm = pair_table(scene, stage)
-    prm = prm.copy()
-    prm[P_KT] = 0.0
-    a = build_system(scene)["a_type"]
-    typ = np.asarray(typ, dtype=np.int64)
-    radii = np.asarray(a, dtype=np.float64)[typ]
-    b = np.array([box.Lx, box.Ly, box.Lz, box.xy]) if hasattr(box, "Lx") else np.asarray(box, float)
-    pos = np.asarray(pos, dtype=np.float64)
-    vel = np.zeros_like(pos) if vel is None else np.asarray(vel, dtype=np.float64)
-    pi, pj = R.build_pairs(pos, typ, radii, b, tab, 0.0)
-    force, vir = np.zeros_like(pos), np.zeros(6)
-    R.pair_forces(pos, vel, typ, radii, pi, pj, b, tab, prm, 0, 0, force, vir)
-    return force, vir
-
-
 def _engine_forces(engine):
     """(pair_forces_on, None) or (None, reason the engine cannot run here)."""
-    if engine == "embedded":
-        from . import _engine
-
-        fn = getattr(_engine, "pair_forces_on", None)
-        return (fn if fn is not None else _embedded_adapter), None
-    if engine == "lammps":
-        try:
-            from . import _lammps
-        except ImportError as exc:
-            return None, f"the LAMMPS engine module is not in this installation ({exc})"
-        try:
-            import lammps  # noqa: F401
-        except ImportError:
-            return None, "the 'lammps' package is not installed (pip install 'lammps[mpi]')"
-        fn = getattr(_lammps, "pair_forces_on", None)
-        if fn is None:
-            return None, "gelnet.sim._lammps has no pair_forces_on yet"
-        return fn, None
-    from . import _hoomd
-
-    try:
-        _hoomd._import_hoomd()
-    except MissingDependencyError:
-        return None, f"HOOMD-blue is missing. {_hoomd.INSTALL_HINT}"
-    return _hoomd.pair_forces_on, None
+    eng = get_engine(engine)
+    ok, reason = eng.available()
+    return (eng.pair_forces_on, None) if ok else (None, reason)
 
 
 def _hoomd_authors() -> bool:
     """The installed HOOMD-blue is the authors' build (``hoomd.md.pair.DPDMorse``)."""
-    from ._hoomd import detect_features
+    from .engines.hoomd_plan import detect_features
 
     return detect_features().authors_dpdmorse
 
@@ -178,7 +135,7 @@ def _box(L):
 
 
 def _scenes():
-    from ._scene import Scene
+    from .scene import Scene
 
     implicit = Scene.from_dict({"name": "selftest-pairs", "system": {"L": 20.0}, "protocol": {"gelate": 1.0}})
     lub = implicit.replace(**{"interactions.lubrication": True})
@@ -198,8 +155,6 @@ def _row(check, pair, gap, want, F0, e, tol_rel, scale, note=""):
 
 def force_rows(engine, fn):
     """The two- and three-particle force checks of one engine (a list of SelftestRow)."""
-    from ._engine import stages
-
     implicit, lub, explicit = _scenes()
     rows = []
     e = np.array([0.3, -0.5, 0.8]) / math.sqrt(0.98)
@@ -287,8 +242,8 @@ def smoke_run(engine, *, quick, out=None):
 
     from .. import io
     from ..topology import contact_network
-    from ._engine import run
-    from ._scene import Scene
+    from .engines.base import run
+    from .scene import Scene
 
     L, eq, gel = (20.0, 0.2, 4.0) if quick else (33.0, 1.0, 20.0)
     sc = Scene.from_dict({"name": "selftest-smoke", "engine": engine, "system": {"L": L},
@@ -370,14 +325,11 @@ def selftest(engine: str = "embedded", *, quick: bool = False, stream=sys.stdout
     if fn is None:
         say(f"gelnet selftest --engine {engine}: not available: {reason}")
         return SelftestResult(engine=engine, exit_code=EXIT_UNAVAILABLE, message=reason)
-    note = ""
-    if engine == "embedded" and fn is _embedded_adapter:
-        note = " (gelnet.sim._engine.pair_forces_on not present: using the numpy reference twin)"
     if engine == "hoomd":
-        from ._hoomd import detect_features
+        from .engines.hoomd_plan import detect_features
 
         say(detect_features().describe())
-    say(f"gelnet selftest --engine {engine}: pair forces against the CM-DPD formulas{note}")
+    say(f"gelnet selftest --engine {engine}: pair forces against the CM-DPD formulas")
     rows = force_rows(engine, fn)
     say(f"{'check':<18s} {'pair':<6s} {'gap h':>9s} {'expected':>14s} {'engine':>14s} {'error':>10s} "
         f"{'tol':>10s}  result")
@@ -400,14 +352,3 @@ def selftest(engine: str = "embedded", *, quick: bool = False, stream=sys.stdout
     say("selftest: PASS" if ok else "selftest: FAIL")
     return SelftestResult(engine=engine, rows=tuple(rows), smoke=smoke, exit_code=EXIT_PASS if ok else EXIT_FAIL,
                           message="passed" if ok else "a check failed")
-
-
-def main_selftest(argv=None) -> int:
-    """``gelnet selftest [--engine embedded|lammps|hoomd] [--quick]``; returns the exit code."""
-    import argparse
-
-    p = argparse.ArgumentParser(prog="gelnet selftest", description="Check an engine's forces and run a small gel.")
-    p.add_argument("--engine", default="embedded", choices=ENGINES)
-    p.add_argument("--quick", action="store_true", help="a smaller, shorter smoke run")
-    args = p.parse_args(argv)
-    return selftest(args.engine, quick=args.quick).exit_code

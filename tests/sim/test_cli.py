@@ -57,18 +57,18 @@ def test_main_simulate_engine_options_checked(tmp_path, capsys):
 
 
 def test_main_simulate_forwards_lammps_options(tmp_path, monkeypatch):
-    import gelnet.sim._lammps as lmp
+    from gelnet.sim.engines.lammps import LammpsEngine
 
     seen = {}
 
     class Stop(Exception):
         pass
 
-    def fake_run_lammps(scene, **kw):
+    def fake_run(self, scene, **kw):
         seen.update(kw)
         raise Stop
 
-    monkeypatch.setattr(lmp, "run_lammps", fake_run_lammps)
+    monkeypatch.setattr(LammpsEngine, "run", fake_run)
     path = tiny().write(tmp_path / "tiny.toml")
     import pytest
 

@@ -6,7 +6,8 @@ import pytest
 
 import gelnet
 import gelnet.sim as gs
-from gelnet.sim._engine import _Killed
+from gelnet.sim.engines import base
+from gelnet.sim.engines.base import _Killed
 
 from .conftest import tiny
 
@@ -119,18 +120,17 @@ def _assert_same_run(a, b):
             np.testing.assert_array_equal(ca[key], cb[key])
 
 
-def test_resume_after_kill_continues_bit_for_bit(tmp_path, seed):
+def test_resume_after_kill_continues_bit_for_bit(tmp_path, seed, monkeypatch):
     sc = _resume_scene(seed)
     ref = gs.run(sc, out=tmp_path / "ref")
     out = tmp_path / "killed"
     # killed after frames/logs were written past the last checkpoint (600), at a stage end before its
     # checkpoint (1200), and inside the shear stage (1350)
-    with pytest.raises(_Killed):
-        gs.run(sc, out=out, _kill_at=700)
-    with pytest.raises(_Killed):
-        gs.run(sc, out=out, resume=True, _kill_at=1200)
-    with pytest.raises(_Killed):
-        gs.run(sc, out=out, resume=True, _kill_at=1350)
+    for kill_at, resume in ((700, False), (1200, True), (1350, True)):
+        monkeypatch.setattr(base, "_KILL_AT", kill_at)
+        with pytest.raises(_Killed):
+            gs.run(sc, out=out, resume=resume)
+    monkeypatch.setattr(base, "_KILL_AT", None)
     res = gs.run(sc, out=out, resume=True)
     assert res.resumed and res.n_steps == ref.n_steps
     _assert_same_run(ref, res)
@@ -192,7 +192,7 @@ def test_reduced_demo_percolates_with_coordination_4_to_8(tmp_path):
 
 
 def test_contact_stability_number_and_warning(tmp_path):
-    from gelnet.sim._engine import contact_stability
+    from gelnet.sim import contact_stability
 
     sc = tiny()
     # S-L pair: k = 3 f_c s^3 / delta_c with s = 1.5, reduced mass of 12.57 and 100.5
@@ -253,7 +253,8 @@ def test_gelnet_io_reads_the_engine_output(tmp_path, seed):
 
 def test_pair_list_stays_complete_through_shear_and_flips(tmp_path, seed):
     from gelnet.sim import _reference as R
-    from gelnet.sim._engine import build_system, pair_table, stages
+    from gelnet.sim import stages
+    from gelnet.sim.protocol import build_system, pair_table
 
     sc, res = _sheared(tmp_path, seed, **{"protocol.shear": {"strain": 1.3, "rate": 2.0, "kappa": 10.0}})
     st = stages(sc)[-1]

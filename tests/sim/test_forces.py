@@ -8,7 +8,8 @@ import pytest
 import gelnet.sim as gs
 from gelnet.sim import _kernels as K
 from gelnet.sim import _reference as R
-from gelnet.sim._engine import build_system, pair_table, stages
+from gelnet.sim import stages
+from gelnet.sim.protocol import build_system, pair_table
 
 KT = 0.1
 DT = 1e-3

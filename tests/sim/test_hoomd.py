@@ -12,9 +12,10 @@ import pytest
 
 import gelnet.sim as gs
 from gelnet.errors import MissingDependencyError
-from gelnet.sim import _hoomd as H
+from gelnet.sim import stages
+from gelnet.sim.engines import hoomd as H
 from gelnet.sim import _reference as R
-from gelnet.sim._engine import build_system, pair_table, stages
+from gelnet.sim.protocol import build_system, pair_table
 from gelnet.sim._kernels_meta import P_KT, T_A, T_GAMMA, T_RCC, T_RCD
 
 try:  # noqa: SIM105

@@ -4,7 +4,7 @@ Random xy-tilted periodic boxes (the embedded engine's Lees-Edwards boxes) hold 
 at gaps from overlap to the cutoff, solvent beads everywhere (colloid-solvent and solvent-solvent pairs, beads
 inside colloids included), and random velocities. Each deterministic CM-DPD term is switched on alone in a
 scene and the two engines' per-particle forces and total virial are compared to 1e-10 relative, through the two
-engine interfaces (``gelnet.sim._engine.pair_forces_on`` and ``gelnet.sim._hoomd.pair_forces_on``), so the
+engine interfaces (``gelnet.sim.engines.embedded.pair_forces_on`` and ``gelnet.sim.engines.hoomd.pair_forces_on``), so the
 translation of a scene into HOOMD parameters is what is tested.
 
 Where the authors' DPDMorse differs from gelnet's CM-DPD law, the mapping is applied and tested here, not hidden
@@ -28,8 +28,10 @@ import pytest
 
 import gelnet
 import gelnet.sim as gs
-from gelnet.sim import _engine as E
-from gelnet.sim import _hoomd as H
+from gelnet.sim import stages
+from gelnet.sim.engines import embedded as E
+from gelnet.sim.engines import hoomd as H
+from gelnet.sim.protocol import pair_table
 from gelnet.sim import _reference as R
 
 hoomd = pytest.importorskip("hoomd", reason=f"HOOMD-blue is not installed ({H.INSTALL_HINT})")
@@ -160,7 +162,7 @@ def test_dpdmorse_equals_embedded_per_term(term, seed):
     rng = np.random.default_rng(seed)
     pos, typ, vel, box = _config(rng)
     sc = _scene(**TERMS[term])
-    st = E.stages(sc)[1]
+    st = stages(sc)[1]
     Fh, Wh = H.pair_forces_on(sc, st, pos, typ, box, vel=vel, backend="authors")
     Fg, Wg = authors_expected(sc, st, pos, typ, box, vel)
     assert np.max(np.abs(Fg)) > 0
@@ -176,7 +178,7 @@ def test_mapping_is_needed_and_right(seed):
     rng = np.random.default_rng(seed)
     pos, typ, vel, box = _config(rng, n_beads=0)
     sc = _scene(morse=True, contact=True, lubrication=True, morse_cutoff=60.0)
-    st = E.stages(sc)[1]
+    st = stages(sc)[1]
     Fh, Wh = H.pair_forces_on(sc, st, pos, typ, box, vel=vel, backend="authors")
     Fg, Wg = E.pair_forces_on(sc, st, pos, typ, box, vel=vel)
     i, j = _overlapping_colloid_pairs(pos, typ, box)
@@ -191,7 +193,7 @@ def test_mapping_is_needed_and_right(seed):
 def test_scaled_D0_has_no_effect_in_dpdmorse():
     """Measured: their ``scaled_D0=True`` leaves DPDMorse's D0 unscaled, so gelnet passes U0_ij = D0 (a_i + a_j)/2."""
     sc = _scene(morse=True)
-    st = E.stages(sc)[1]
+    st = stages(sc)[1]
     box = gelnet.Box(L, L, L)
     for ti, tj in ((0, 0), (0, 1), (1, 1)):
         pos = np.array([[0.0, 0.0, 0.0], [A[ti] + A[tj] + 0.01, 0.0, 0.0]])
@@ -289,11 +291,11 @@ def _gamma_R(sc, ti, tj, h, convention):
 def test_random_term_variance_both_engines():
     n = 3000
     sc = _scene(dpd_gamma=4.5, lubrication=True)
-    st = E.stages(sc)[1]
+    st = stages(sc)[1]
     pos, typ = _isolated_pairs(RANDOM_PAIRS)
     samples, vir = _hoomd_random_samples(sc, st, pos, typ, n)
     # the embedded engine: the same pairs, its own noise stream over n steps
-    tab, prm = E.pair_table(sc, st)
+    tab, prm = pair_table(sc, st)
     radii = np.array([A[int(t)] for t in typ])
     b = np.array([LR, LR, LR, 0.0])
     pi, pj = R.build_pairs(pos, typ, radii, b, tab, 0.0)
@@ -332,7 +334,7 @@ def test_stock_path_equals_embedded(term, seed):
     rng = np.random.default_rng(seed)
     pos, typ, vel, box = _config(rng)
     sc = _scene(**STOCK_TERMS[term])
-    st = E.stages(sc)[1]
+    st = stages(sc)[1]
     if term == "dpd-conservative":
         vel = np.zeros_like(vel)
     Fh, Wh = H.pair_forces_on(sc, st, pos, typ, box, vel=vel, backend="stock")
@@ -346,7 +348,7 @@ def test_stock_contact_table(seed):
     rng = np.random.default_rng(seed)
     pos, typ, vel, box = _config(rng, n_beads=0)
     sc = _scene(contact=True)
-    st = E.stages(sc)[1]
+    st = stages(sc)[1]
     Fh, Wh = H.pair_forces_on(sc, st, pos, typ, box, backend="stock")
     Fg, Wg = E.pair_forces_on(sc, st, pos, typ, box)
     i, j, d = R.all_pairs(pos, np.array([box.Lx, box.Ly, box.Lz, box.xy]))

@@ -11,7 +11,7 @@ import pytest
 
 import gelnet
 import gelnet.sim as gs
-from gelnet.sim import _hoomd as H
+from gelnet.sim.engines import hoomd as H
 from gelnet.topology import contact_network, tetrahedra
 
 hoomd = pytest.importorskip("hoomd", reason=f"HOOMD-blue is not installed ({H.INSTALL_HINT})")

@@ -9,17 +9,20 @@ import pytest
 
 import gelnet.sim as gs
 from gelnet.box import Box
-from gelnet.sim import _lammps_script as LS
+from gelnet.sim.engines import lammps_script as LS
 from gelnet.sim import _reference as R
-from gelnet.sim._engine import Stage, _Killed, build_system, pair_table, stages
-from gelnet.sim._engine import pair_forces_on as embedded_pair_forces_on
+from gelnet.sim import Stage, stages
+from gelnet.sim.engines import base
+from gelnet.sim.engines.base import _Killed
+from gelnet.sim.engines.embedded import pair_forces_on as embedded_pair_forces_on
+from gelnet.sim.protocol import build_system, pair_table
 
 from .conftest import tiny
 
 
 def _lammps_ok():
     try:
-        from gelnet.sim._lammps import lammps_available
+        from gelnet.sim.engines.lammps import lammps_available
     except ImportError as exc:  # pragma: no cover
         return False, str(exc)
     return lammps_available()
@@ -182,7 +185,7 @@ def _configuration(scene, box, rng, n_dimers=8, n_beads=0):
 @needs_lammps
 @pytest.mark.parametrize("fidelity", ["implicit", "explicit"])
 def test_forces_match_the_embedded_law_on_random_tilted_configurations(fidelity, rng):
-    from gelnet.sim._lammps import pair_forces_on
+    from gelnet.sim.engines.lammps import pair_forces_on
 
     shear = {"protocol": {"shear": {"strain": 1.0, "rate": 0.5}}}
     sc = _explicit(**shear) if fidelity == "explicit" else gs.Scene.from_dict({"system": {"L": 20.0}, **shear})
@@ -210,7 +213,7 @@ def test_forces_match_the_embedded_law_on_random_tilted_configurations(fidelity,
 
 @needs_lammps
 def test_two_particle_forces_against_the_formulas():
-    from gelnet.sim._lammps import pair_forces_on
+    from gelnet.sim.engines.lammps import pair_forces_on
 
     sc = tiny()
     st = stages(sc)[1]
@@ -234,7 +237,7 @@ def test_two_particle_forces_against_the_formulas():
 
 @needs_lammps
 def test_lammps_forces_refuse_lubrication():
-    from gelnet.sim._lammps import pair_forces_on
+    from gelnet.sim.engines.lammps import pair_forces_on
 
     sc = tiny(**{"interactions.lubrication": True})
     with pytest.raises(LS.LubricationUnsupportedError, match="without squeeze lubrication"):
@@ -251,7 +254,7 @@ def _frames(path):
 
 @needs_lammps
 def test_langevin_bath_has_stokes_friction_per_type():
-    from gelnet.sim import _lammps as LM
+    from gelnet.sim.engines import lammps as LM
 
     sc = gs.Scene.from_dict({"system": {"L": 20.0}})
     st = Stage("gelate", 1000, 0.0, 0.0, 60.0, 0.0)
@@ -371,14 +374,16 @@ def test_gelation_forms_as_many_bonds_as_the_embedded_engine(tmp_path):
 
 
 @needs_lammps
-def test_resume_after_a_kill(tmp_path):
-    from gelnet.sim._lammps import run_lammps
+def test_resume_after_a_kill(tmp_path, monkeypatch):
+    from gelnet.sim.engines.lammps import run_lammps
 
     sc = tiny(**{"protocol.gelate": 1.0, "protocol.shear": {"strain": 0.4, "rate": 0.5},
                  "output.checkpoint_period": 300})
     full = run_lammps(sc, out=tmp_path / "full")
+    monkeypatch.setattr(base, "_KILL_AT", 1400)
     with pytest.raises(_Killed):
-        run_lammps(sc, out=tmp_path / "cut", _kill_at=1400)
+        run_lammps(sc, out=tmp_path / "cut")
+    monkeypatch.setattr(base, "_KILL_AT", None)
     with pytest.raises(gs.SimulationError, match="already holds"):
         run_lammps(sc, out=tmp_path / "cut")
     res = run_lammps(sc, out=tmp_path / "cut", resume=True)
@@ -403,7 +408,7 @@ def test_resume_after_a_kill(tmp_path):
 @pytest.mark.slow  # CI time (issue 13 added the HOOMD suites): kept under -m slow
 @needs_lammps
 def test_two_mpi_ranks(tmp_path):
-    from gelnet.sim._lammps import mpiexec, run_lammps
+    from gelnet.sim.engines.lammps import mpiexec, run_lammps
 
     if mpiexec() is None:
         pytest.skip("no MPI launcher (mpiexec) found")

@@ -7,10 +7,12 @@ import pytest
 
 import gelnet
 import gelnet.sim as gs
-from gelnet.sim import _engine as E
+from gelnet.sim import Stage, stages
+from gelnet.sim.engines import embedded as E
 from gelnet.sim import _kernels as K
 from gelnet.sim import _reference as R
-from gelnet.sim._engine import Stage, build_system, pair_forces_on, pair_table, stages
+from gelnet.sim.engines.embedded import pair_forces_on
+from gelnet.sim.protocol import build_system, pair_table
 
 from .conftest import tiny
 

@@ -20,6 +20,7 @@ from typing import Any, Mapping
 
 from .._validation import check_choice, check_float, check_int
 from ..errors import InvalidInputError
+from .engines import ENGINES  # the one engine registry
 
 __all__ = [
     "System",
@@ -37,7 +38,6 @@ __all__ = [
     "FIDELITIES",
 ]
 
-ENGINES = ("embedded", "lammps", "hoomd")
 FIDELITIES = ("implicit", "explicit")
 _SCENE_DIR = Path(__file__).parent / "scenes"
 

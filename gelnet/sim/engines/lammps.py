@@ -1,12 +1,12 @@
 """The LAMMPS engine: a gelnet scene run through the ``lammps`` Python module (serial or ``mpirun -np N``).
 
-The translation of the force law lives in :mod:`gelnet.sim._lammps_script` (pure, no LAMMPS import). This
+The translation of the force law lives in :mod:`gelnet.sim.engines.lammps_script` (pure, no LAMMPS import). This
 module loads LAMMPS (preloading the MPI library the ``lammps[mpi]`` wheel ships outside the loader's path),
 evaluates forces on given configurations (:func:`pair_forces_on`, the engine interface) and runs protocols
 (:func:`run_lammps`), writing the same run directory as the embedded engine (scene.toml, HOOMD-schema
 trajectory.gsd and log.gsd, run.json) plus LAMMPS restart files for resuming.
 
-Run as ``mpiexec -np N python -m gelnet.sim._lammps --scene S.toml --out DIR`` for the distributed engine;
+Run as ``mpiexec -np N python -m gelnet.sim.engines.lammps --scene S.toml --out DIR`` for the distributed engine;
 ``run_lammps(..., np=N)`` does that for you.
 """
 
@@ -19,23 +19,27 @@ import os
 import shutil
 import subprocess
 import sys
+import tempfile
 import time
 import warnings
 from pathlib import Path
 
 import numpy as np
 
-from .._validation import check_int
-from ..box import Box
-from ..errors import GelnetWarning, InvalidInputError, MissingDependencyError
-from . import _lammps_script as LS
-from ._engine import (
-    SCENE_FILE, STATUS_FILE, SimulationError, SimulationResult, Stage, _open_gsd, _Run,
-    _truncate_gsd, build_system, check_fresh_out, check_same_run, contact_stability, stage_loop, stages,
+from ..._validation import check_int
+from ...box import Box
+from ...errors import GelnetWarning, InvalidInputError, MissingDependencyError
+from ..protocol import Stage, build_system, contact_stability, stages
+from ..rundir import (
+    SCENE_FILE, STATUS_FILE, SimulationError, SimulationResult, check_fresh_out, check_same_run, open_gsd, truncate_gsd,
+    write_status, write_text_atomic,
 )
-from ._scene import Scene, load_scene
+from ..scene import Scene, load_scene
+from . import lammps_script as LS
+from .base import Engine, RunState, begin, require_module
 
-__all__ = ["pair_forces_on", "run_lammps", "mpi_library", "mpiexec", "lammps_available", "LAMMPS_CHECKPOINT"]
+__all__ = ["LammpsEngine", "pair_forces_on", "run_lammps", "mpi_library", "mpiexec", "lammps_available",
+           "LAMMPS_CHECKPOINT"]
 
 LAMMPS_CHECKPOINT = "lammps-checkpoint.json"
 LAMMPS_LOG = "lammps.log"
@@ -99,10 +103,7 @@ def _preload_mpi() -> None:
 
 def _lammps_module():
     """Import the ``lammps`` module lazily (MPI library preloaded), or raise MissingDependencyError."""
-    try:
-        import lammps
-    except ImportError:
-        raise MissingDependencyError(f"The LAMMPS engine needs the 'lammps' package: {_PIP}.") from None
+    lammps = require_module("lammps", "The LAMMPS engine needs the 'lammps' package", _PIP + ".")
     _preload_mpi()
     return lammps
 
@@ -202,9 +203,7 @@ def _issue_pairs(lmp, scene, stage, *, table_dir: Path, rank: int = 0, contact: 
         text = _TABLES[key]
         if text is not None:
             path.parent.mkdir(parents=True, exist_ok=True)
-            tmp = path.with_name(path.name + ".tmp")
-            tmp.write_text(text)
-            os.replace(tmp, path)
+            write_text_atomic(path, text)
     _cmd(lmp, LS.pair_commands(scene, stage, contact=contact, table_file=str(path), **kw))
 
 
@@ -256,7 +255,7 @@ def pair_forces_on(scene, stage: Stage, pos, typ, box, *, vel=None, drop_lubrica
     ------
     MissingDependencyError
         Without the ``lammps`` package.
-    gelnet.sim._lammps_script.LubricationUnsupportedError
+    gelnet.sim.engines.lammps_script.LubricationUnsupportedError
         For a stage with squeeze lubrication ("CM-DPD without squeeze lubrication").
 
     Notes
@@ -273,8 +272,6 @@ def pair_forces_on(scene, stage: Stage, pos, typ, box, *, vel=None, drop_lubrica
     ntypes = len(_type_masses(scene))
     if len(typ) and (typ.min() < 0 or typ.max() >= ntypes):
         raise InvalidInputError(f"The 'typ' parameter of pair_forces_on must hold ids in [0, {ntypes}). Got {typ.max()}.")
-    import tempfile
-
     lmp = _new_lammps()
     try:
         tmpdir = tempfile.TemporaryDirectory(prefix="gelnet-lammps-")
@@ -296,8 +293,10 @@ def pair_forces_on(scene, stage: Stage, pos, typ, box, *, vel=None, drop_lubrica
 
 
 # ---------------------------------------------------------------------- runs
-class _LammpsRun(_Run):
-    """One LAMMPS run; reuses the embedded engine's placement and GSD frame/log writers (private)."""
+class LammpsRun(RunState):
+    """One LAMMPS run: the shared run state (placement, GSD frame/log writers, stage loop) driving LAMMPS."""
+
+    label = "gelnet simulate lammps"
 
     def __init__(self, scene: Scene, out: Path, *, progress: bool, drop_lubrication: bool, neighbor: str,
                  contact: str = "table"):
@@ -317,8 +316,6 @@ class _LammpsRun(_Run):
 
     # -------------------------------------------------------------- LAMMPS instance
     def open(self):
-        import tempfile
-
         self.lmp = _new_lammps(log=self.out / LAMMPS_LOG)
         # only rank 0 reads pair_style table files: a local temporary directory serves every MPI layout
         self.table_dir = Path(tempfile.mkdtemp(prefix="gelnet-lammps-"))
@@ -405,11 +402,9 @@ class _LammpsRun(_Run):
     def pressure_tensor(self):
         return self.P.copy(), self.T
 
-    def _gsd_frame(self, with_particles):
-        f = super()._gsd_frame(with_particles)
+    def frame_box(self):
         b = self.box_full
-        f.configuration.box = [b.Lx, b.Ly, b.Lz, b.xy, b.xz, b.yz]
-        return f
+        return [b.Lx, b.Ly, b.Lz, b.xy, b.xz, b.yz]
 
     def write_frame(self):
         if self.rank == 0:
@@ -440,9 +435,7 @@ class _LammpsRun(_Run):
              "last_frame_step": self.last_frame_step, "last_log_step": self.last_log_step,
              "strain": float(self.state[0]), "rate": float(self.state[1]), "profile_rate": self.profile_rate,
              "frame_shift": self.frame_shift}
-        tmp = self.out / (LAMMPS_CHECKPOINT + ".tmp")
-        tmp.write_text(json.dumps(d, indent=1))
-        os.replace(tmp, self.out / LAMMPS_CHECKPOINT)
+        write_text_atomic(self.out / LAMMPS_CHECKPOINT, json.dumps(d, indent=1))
         for p in self.out.glob("lammps-*.restart"):
             if p.name != name:
                 p.unlink()
@@ -457,8 +450,8 @@ class _LammpsRun(_Run):
         self.state[0], self.state[1] = d["strain"], d["rate"]
         self.profile_rate, self.frame_shift = float(d["profile_rate"]), float(d["frame_shift"])
         if self.rank == 0:
-            _truncate_gsd(self.out / self.scene.output.gsd, self.n_frames)
-            _truncate_gsd(self.out / self.scene.output.log, self.n_logs)
+            truncate_gsd(self.out / self.scene.output.gsd, self.n_frames)
+            truncate_gsd(self.out / self.scene.output.log, self.n_logs)
         return self.out / d["restart"]
 
     # -------------------------------------------------------------- main loop
@@ -470,36 +463,25 @@ class _LammpsRun(_Run):
             self.write_log()
             self.checkpoint()
 
-    def loop(self, *, entered: bool, kill_at=None):
+    def loop(self, *, entered: bool):
         progress = self.progress
         self.progress = progress and self.rank == 0     # one progress line per run, not per rank
         try:
-            return stage_loop(self, entered=entered, kill_at=kill_at, label="gelnet simulate lammps")
+            return super().loop(entered=entered)
         finally:
             self.progress = progress
 
 
-def _write_status(out: Path, scene: Scene, status: str, step: int, *, np_: int, wall=None, nsteps=None, n=None):
-    d = {"run_id": scene.run_id, "name": scene.name, "engine": "lammps", "np": np_, "status": status,
-         "step": int(step)}
+def _status(out: Path, scene: Scene, status: str, step: int, *, np_: int, wall=None, nsteps=None, n=None):
+    timing = None
     if wall is not None:
-        d["wall_time_s"] = round(wall, 3)
-        d["steps_this_run"] = int(nsteps)
-        d["particle_steps_per_second"] = n * nsteps / max(wall, 1e-12)
-    tmp = out / (STATUS_FILE + ".tmp")
-    tmp.write_text(json.dumps(d, indent=1))
-    os.replace(tmp, out / STATUS_FILE)
+        timing = {"steps_this_run": int(nsteps), "particle_steps_per_second": n * nsteps / max(wall, 1e-12)}
+    write_status(out, scene, status, step, wall=wall, engine={"engine": "lammps", "np": np_}, timing=timing)
 
 
-def _run_here(scene: Scene, out: Path, *, resume: bool, progress: bool, drop_lubrication: bool, neighbor: str,
-              _kill_at=None) -> SimulationResult:
-    """Run in this process (one rank of an MPI job, or the serial engine)."""
-    # validate the translation before touching the directory
-    for st in stages(scene):
-        LS.pair_terms(scene, st, drop_lubrication=drop_lubrication)
-    ck = out / LAMMPS_CHECKPOINT
-    r = _LammpsRun(scene, out, progress=progress, drop_lubrication=drop_lubrication, neighbor=neighbor)
-    if resume and ck.exists():
+def _open_run(r: LammpsRun, scene: Scene, out: Path, resume: bool) -> tuple[bool, bool]:
+    """Start LAMMPS fresh or from the last restart; returns (resumed, entered: resumed inside a stage)."""
+    if begin(out, scene, resume, out / LAMMPS_CHECKPOINT):
         check_same_run(out, scene)
         r.open()
         restart = r.restore()
@@ -510,24 +492,30 @@ def _run_here(scene: Scene, out: Path, *, resume: bool, progress: bool, drop_lub
             r.issue_stage(add_profile=False)
             r.advance(0)
         if r.rank == 0:
-            r.gsd = _open_gsd(out / scene.output.gsd, "a")
-            r.log = _open_gsd(out / scene.output.log, "a")
-        resumed = True
-    else:
-        if not resume:
-            check_fresh_out(out, scene, ck)
-        r.open()
-        if r.rank == 0:
-            scene.write(out / SCENE_FILE)
-            r.gsd = _open_gsd(out / scene.output.gsd, "w")
-            r.log = _open_gsd(out / scene.output.log, "w")
-        r.start_fresh()
-        entered = False
-        resumed = False
+            r.gsd = open_gsd(out / scene.output.gsd, "a")
+            r.log = open_gsd(out / scene.output.log, "a")
+        return True, entered
+    r.open()
     if r.rank == 0:
-        _write_status(out, scene, "running", r.step, np_=r.size)
+        scene.write(out / SCENE_FILE)
+        r.gsd = open_gsd(out / scene.output.gsd, "w")
+        r.log = open_gsd(out / scene.output.log, "w")
+    r.start_fresh()
+    return False, False
+
+
+def _run_here(scene: Scene, out: Path, *, resume: bool, progress: bool, drop_lubrication: bool,
+              neighbor: str) -> SimulationResult:
+    """Run in this process (one rank of an MPI job, or the serial engine)."""
+    # validate the translation before touching the directory
+    for st in stages(scene):
+        LS.pair_terms(scene, st, drop_lubrication=drop_lubrication)
+    r = LammpsRun(scene, out, progress=progress, drop_lubrication=drop_lubrication, neighbor=neighbor)
+    resumed, entered = _open_run(r, scene, out, resume)
+    if r.rank == 0:
+        _status(out, scene, "running", r.step, np_=r.size)
     try:
-        wall, nsteps = r.loop(entered=entered, kill_at=_kill_at)
+        wall, nsteps = r.loop(entered=entered)
     finally:
         if r.rank == 0:
             r.log.close()
@@ -535,66 +523,13 @@ def _run_here(scene: Scene, out: Path, *, resume: bool, progress: bool, drop_lub
         r.lmp.close()
         shutil.rmtree(r.table_dir, ignore_errors=True)
     if r.rank == 0:
-        _write_status(out, scene, "complete", r.step, np_=r.size, wall=wall, nsteps=nsteps, n=r.n)
-    return SimulationResult(
-        run_id=scene.run_id, directory=out, trajectory=out / scene.output.gsd, log=out / scene.output.log,
-        scene_file=out / SCENE_FILE, n_particles=r.n, n_colloids=r.sysd["n_colloids"], n_steps=r.step,
-        wall_time=wall, particle_steps_per_second=r.n * nsteps / max(wall, 1e-12), resumed=resumed,
-    )
+        _status(out, scene, "complete", r.step, np_=r.size, wall=wall, nsteps=nsteps, n=r.n)
+    return r.result(wall=wall, steps_run=nsteps, resumed=resumed)
 
 
-def run_lammps(scene, *, out=None, resume: bool = False, progress: bool = False, np: int = 1,
-               drop_lubrication: bool = False, neighbor: str = "multi", timeout: float | None = None,
-               _kill_at: int | None = None) -> SimulationResult:
-    """Run a scene's protocol with LAMMPS; same run directory and GSD schema as the embedded engine.
-
-    Placement and initial velocities come from the embedded engine's seeded routine, so both engines start
-    from the same configuration. Each stage re-issues the pair coefficients (rescaled ``dpd``, ``morse`` on h,
-    ``lepton`` contact) and its fixes (``fix nve``; ``fix langevin`` with per-type damping m / (6 pi eta0 a)
-    for the implicit fidelity; ``fix deform ... xy erate ... remap v flip yes`` under shear with compute
-    ``temp/deform`` in the bath and the pressure).
-
-    Parameters
-    ----------
-    scene : Scene, dict, shipped scene name or TOML path
-    out : path or None
-        Run directory (default ``runs/<name>-<run_id>``): scene.toml, trajectory.gsd, log.gsd, run.json,
-        lammps.log, lammps-checkpoint.json and ``lammps-<step>.restart`` (LAMMPS ``write_restart``).
-    resume : bool
-        Continue from the last restart file; frames written after it are dropped. The continuation is
-        statistically, not bitwise, the same trajectory (LAMMPS's thermostat RNG state is not in restarts).
-    progress : bool
-        Progress and ETA on stderr.
-    np : int
-        MPI ranks. 1 runs in this process; > 1 launches ``mpiexec -np N python -m gelnet.sim._lammps`` with the
-        wheel's MPI and waits for it.
-    drop_lubrication : bool
-        Run a scene with ``interactions.lubrication = true`` as CM-DPD without squeeze lubrication (otherwise
-        it raises: LAMMPS has no polydisperse lubrication).
-    neighbor : {"multi", "bin"}
-        LAMMPS neighbour-list style (multi: per-type cutoffs, faster with solvent beads; see docs/sim.md).
-    timeout : float or None
-        Seconds allowed for the MPI subprocess (np > 1).
-
-    Returns
-    -------
-    SimulationResult
-    """
-    scene = load_scene(scene)
-    np_ = check_int(np, "np", "run_lammps", low=1)
-    if neighbor not in ("multi", "bin"):
-        raise InvalidInputError(f"The 'neighbor' parameter of run_lammps must be 'multi' or 'bin'. Got {neighbor!r}.")
-    for st in stages(scene):
-        LS.pair_terms(scene, st, drop_lubrication=drop_lubrication)
-    stab = contact_stability(scene)
-    if stab > 1.5:
-        warnings.warn(f"protocol.dt = {scene.protocol.dt:g} puts the contact repulsion at omega dt = {stab:.2f}.",
-                      GelnetWarning, stacklevel=2)
-    out = Path("runs") / f"{scene.name}-{scene.run_id}" if out is None else Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    if np_ == 1:
-        return _run_here(scene, out, resume=resume, progress=progress, drop_lubrication=drop_lubrication,
-                         neighbor=neighbor, _kill_at=_kill_at)
+def _run_mpi(scene: Scene, out: Path, *, resume: bool, progress: bool, np_: int, drop_lubrication: bool,
+             neighbor: str, timeout) -> SimulationResult:
+    """``mpiexec -np N python -m gelnet.sim.engines.lammps ...`` with the wheel's MPI; the ranks write ``out``."""
     _lammps_module()  # a clear error here rather than in N ranks
     launcher = mpiexec()
     if launcher is None:
@@ -603,7 +538,7 @@ def run_lammps(scene, *, out=None, resume: bool = False, progress: bool = False,
         check_fresh_out(out, scene, out / LAMMPS_CHECKPOINT)
     spec = out / ".launch-scene.toml"
     spec.write_text(scene.to_toml())
-    cmd = [launcher, "-np", str(np_), sys.executable, "-m", "gelnet.sim._lammps", "--scene", str(spec),
+    cmd = [launcher, "-np", str(np_), sys.executable, "-m", "gelnet.sim.engines.lammps", "--scene", str(spec),
            "--name", scene.name, "--out", str(out), "--neighbor", neighbor]
     cmd += ["--resume"] * resume + ["--progress"] * progress + ["--drop-lubrication"] * drop_lubrication
     env = dict(os.environ)
@@ -631,8 +566,84 @@ def run_lammps(scene, *, out=None, resume: bool = False, progress: bool = False,
     )
 
 
+class LammpsEngine(Engine):
+    """The LAMMPS engine (the ``lammps`` wheel; ``np > 1`` through MPI)."""
+
+    name = "lammps"
+    options = ("np", "drop_lubrication", "neighbor", "timeout")
+    missing = "the 'lammps' package is not installed (pip install 'lammps[mpi]')"
+
+    def require(self) -> None:
+        require_module("lammps", "The LAMMPS engine needs the 'lammps' package", _PIP + ".")
+
+    def prepare(self, scene: Scene, *, np: int = 1, drop_lubrication: bool = False, neighbor: str = "multi",
+                timeout: float | None = None):
+        np_ = check_int(np, "np", "run_lammps", low=1)
+        if neighbor not in ("multi", "bin"):
+            raise InvalidInputError(
+                f"The 'neighbor' parameter of run_lammps must be 'multi' or 'bin'. Got {neighbor!r}.")
+        for st in stages(scene):
+            LS.pair_terms(scene, st, drop_lubrication=drop_lubrication)
+        stab = contact_stability(scene)
+        if stab > 1.5:
+            warnings.warn(f"protocol.dt = {scene.protocol.dt:g} puts the contact repulsion at omega dt = {stab:.2f}.",
+                          GelnetWarning, stacklevel=4)
+        return {"np_": np_, "drop_lubrication": drop_lubrication, "neighbor": neighbor, "timeout": timeout}
+
+    def execute(self, scene: Scene, out: Path, setup, *, resume: bool, progress: bool):
+        if setup["np_"] == 1:
+            return _run_here(scene, out, resume=resume, progress=progress,
+                             drop_lubrication=setup["drop_lubrication"], neighbor=setup["neighbor"])
+        return _run_mpi(scene, out, resume=resume, progress=progress, **setup)
+
+    def pair_forces_on(self, scene, stage, pos, typ, box, *, vel=None, **options):
+        return pair_forces_on(scene, stage, pos, typ, box, vel=vel, **options)
+
+
+def run_lammps(scene, *, out=None, resume: bool = False, progress: bool = False, np: int = 1,
+               drop_lubrication: bool = False, neighbor: str = "multi",
+               timeout: float | None = None) -> SimulationResult:
+    """Run a scene's protocol with LAMMPS; same run directory and GSD schema as the embedded engine.
+
+    Placement and initial velocities come from the embedded engine's seeded routine, so both engines start
+    from the same configuration. Each stage re-issues the pair coefficients (rescaled ``dpd``, ``morse`` on h,
+    ``lepton`` contact) and its fixes (``fix nve``; ``fix langevin`` with per-type damping m / (6 pi eta0 a)
+    for the implicit fidelity; ``fix deform ... xy erate ... remap v flip yes`` under shear with compute
+    ``temp/deform`` in the bath and the pressure).
+
+    Parameters
+    ----------
+    scene : Scene, dict, shipped scene name or TOML path
+    out : path or None
+        Run directory (default ``runs/<name>-<run_id>``): scene.toml, trajectory.gsd, log.gsd, run.json,
+        lammps.log, lammps-checkpoint.json and ``lammps-<step>.restart`` (LAMMPS ``write_restart``).
+    resume : bool
+        Continue from the last restart file; frames written after it are dropped. The continuation is
+        statistically, not bitwise, the same trajectory (LAMMPS's thermostat RNG state is not in restarts).
+    progress : bool
+        Progress and ETA on stderr.
+    np : int
+        MPI ranks. 1 runs in this process; > 1 launches ``mpiexec -np N python -m gelnet.sim.engines.lammps``
+        with the wheel's MPI and waits for it.
+    drop_lubrication : bool
+        Run a scene with ``interactions.lubrication = true`` as CM-DPD without squeeze lubrication (otherwise
+        it raises: LAMMPS has no polydisperse lubrication).
+    neighbor : {"multi", "bin"}
+        LAMMPS neighbour-list style (multi: per-type cutoffs, faster with solvent beads; see docs/sim.md).
+    timeout : float or None
+        Seconds allowed for the MPI subprocess (np > 1).
+
+    Returns
+    -------
+    SimulationResult
+    """
+    return LammpsEngine().run(scene, out=out, resume=resume, progress=progress, np=np,
+                              drop_lubrication=drop_lubrication, neighbor=neighbor, timeout=timeout)
+
+
 def _main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m gelnet.sim._lammps", description="One rank of a gelnet LAMMPS run.")
+    p = argparse.ArgumentParser(prog="python -m gelnet.sim.engines.lammps",
+                                description="One rank of a gelnet LAMMPS run.")
     p.add_argument("--scene", required=True)
     p.add_argument("--name", default=None)
     p.add_argument("--out", required=True)

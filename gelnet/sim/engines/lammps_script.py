@@ -15,7 +15,7 @@ distance r, so every term is re-expressed in r:
 * Squeeze lubrication has no polydisperse pair style in LAMMPS: a scene that asks for it raises, unless the
   caller passes ``drop_lubrication=True`` ("CM-DPD without squeeze lubrication").
 
-Everything is derived from :func:`gelnet.sim._engine.pair_table`, the table the embedded engine integrates,
+Everything is derived from :func:`gelnet.sim.protocol.pair_table`, the table the embedded engine integrates,
 so both engines read one description of the law.
 """
 
@@ -26,8 +26,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InvalidInputError
-from ._kernels_meta import P_CRANGE, P_KAPPA, T_A, T_FC, T_GAMMA, T_LUB, T_MCUT, T_MORSE, T_RCC, T_RCD
+from ...errors import InvalidInputError
+from .._kernels_meta import P_CRANGE, P_KAPPA, T_A, T_FC, T_GAMMA, T_LUB, T_MCUT, T_MORSE, T_RCC, T_RCD
+from ..protocol import build_system, pair_table
 
 __all__ = ["PairTerms", "pair_terms", "pair_commands", "box_commands", "setup_commands", "langevin_damping",
            "stage_fix_commands", "contact_table_text", "NO_LUBRICATION"]
@@ -78,8 +79,6 @@ def pair_terms(scene, stage, *, drop_lubrication: bool = False) -> list[PairTerm
     InvalidInputError
         When a pair's DPD conservative and dissipative cutoffs differ (one LAMMPS ``dpd`` term has one cutoff).
     """
-    from ._engine import build_system, pair_table
-
     tab, prm = pair_table(scene, stage)
     a = build_system(scene)["a_type"]
     nt = tab.shape[1]
@@ -135,8 +134,6 @@ def contact_table_text(scene, stage, *, points: int = TABLE_POINTS, depth: float
     terms = [t for t in pair_terms(scene, stage, drop_lubrication=drop_lubrication) if t.contact]
     if not terms:
         return None
-    from ._engine import pair_table
-
     tab, prm = pair_table(scene, stage)
     dc = float(prm[P_CRANGE])
     lines = ["# gelnet CM-DPD contact repulsion f_c s^3 (1 - h/delta)^3 (0 < h < delta), f_c s^3 (1 - h) (h <= 0)", ""]
@@ -254,8 +251,6 @@ def langevin_damping(scene, stage) -> list[float] | None:
     Implicit: zeta = 6 pi eta0 a (Stokes) on the colloids. Explicit: zeta = 10 m on every particle while
     equilibrating (as the embedded engine), none afterwards.
     """
-    from ._engine import build_system
-
     sy, ia = scene.system, scene.interactions
     if scene.fidelity == "implicit":
         out = []

@@ -6,20 +6,22 @@ import argparse
 import sys
 from pathlib import Path
 
+from ..errors import GelnetError, is_interrupt
+from .engines import ENGINES, get_engine
+from .engines.base import run
+from .engines.embedded import CHECKPOINT
+from .rundir import default_out
+from .scene import Scene, list_scenes, load_scene
+
 __all__ = ["main_simulate"]
 
 
 def _engines_taking(option: str) -> list[str]:
     """The engines whose ``engine_options`` include ``option``."""
-    from .engines import ENGINES, get_engine
-
     return [e for e in ENGINES if option in get_engine(e).options]
 
 
 def _parser() -> argparse.ArgumentParser:
-    from .engines import ENGINES
-    from .scene import list_scenes
-
     p = argparse.ArgumentParser(
         prog="gelnet simulate",
         description="Run a simulation scene (placement -> equilibration -> gelation -> [quench] -> [shear]) and write "
@@ -48,11 +50,6 @@ def main_simulate(argv: list[str] | None = None) -> int:
     error, 1 when the run fails, 130 on Ctrl-C (one line on stderr; the last checkpoint stays valid, so
     ``--resume`` continues the run).
     """
-    from ..errors import GelnetError
-    from .engines import get_engine
-    from .engines.base import run
-    from .scene import load_scene
-
     args = _parser().parse_args(argv)
     try:
         scene = load_scene(args.scene)
@@ -82,9 +79,6 @@ def main_simulate(argv: list[str] | None = None) -> int:
             # a Ctrl-C that lands inside a numba kernel comes out as a SystemError chained to the KeyboardInterrupt
             if not _interrupted(exc):
                 raise
-            from .engines.embedded import CHECKPOINT
-            from .rundir import default_out
-
             out = default_out(scene) if args.out is None else args.out
             has_ck = (Path(out) / CHECKPOINT).is_file()
             again = list(sys.argv[2:] if argv is None else argv)
@@ -114,8 +108,6 @@ def main_simulate(argv: list[str] | None = None) -> int:
 
 def _interrupted(exc) -> bool:
     """Whether ``exc`` is, or was caused by, a KeyboardInterrupt (:func:`gelnet.errors.is_interrupt`)."""
-    from ..errors import is_interrupt
-
     return is_interrupt(exc)
 
 
@@ -126,7 +118,6 @@ def _summary(result):
     from ..box import Box
     from ..frame import Frame
     from ._analysis import gel_summary
-    from .scene import Scene
 
     scene = Scene.from_toml(result.scene_file)
     with gsd.hoomd.open(str(result.trajectory), "r") as t:

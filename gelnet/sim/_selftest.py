@@ -16,8 +16,12 @@ import numpy as np
 
 from .._validation import check_choice
 from ..errors import MissingDependencyError
+from ..box import Box
 from .engines import ENGINES, get_engine
+from .engines.base import run
+from .engines.hoomd_plan import detect_features
 from .protocol import stages
+from .scene import Scene
 
 __all__ = ["selftest", "SelftestResult", "SelftestRow"]
 EXIT_PASS, EXIT_FAIL, EXIT_UNAVAILABLE = 0, 1, 2
@@ -123,20 +127,14 @@ def _engine_forces(engine):
 
 def _hoomd_authors() -> bool:
     """The installed HOOMD-blue is the authors' build (``hoomd.md.pair.DPDMorse``)."""
-    from .engines.hoomd_plan import detect_features
-
     return detect_features().authors_dpdmorse
 
 
 def _box(L):
-    from ..box import Box
-
     return Box(L, L, L)
 
 
 def _scenes():
-    from .scene import Scene
-
     implicit = Scene.from_dict({"name": "selftest-pairs", "system": {"L": 20.0}, "protocol": {"gelate": 1.0}})
     lub = implicit.replace(**{"interactions.lubrication": True})
     explicit = Scene.from_dict({"name": "selftest-dpd", "fidelity": "explicit",
@@ -242,8 +240,6 @@ def smoke_run(engine, *, quick, out=None):
 
     from .. import io
     from ..topology import contact_network
-    from .engines.base import run
-    from .scene import Scene
 
     L, eq, gel = (20.0, 0.2, 4.0) if quick else (33.0, 1.0, 20.0)
     sc = Scene.from_dict({"name": "selftest-smoke", "engine": engine, "system": {"L": L},
@@ -326,8 +322,6 @@ def selftest(engine: str = "embedded", *, quick: bool = False, stream=sys.stdout
         say(f"gelnet selftest --engine {engine}: not available: {reason}")
         return SelftestResult(engine=engine, exit_code=EXIT_UNAVAILABLE, message=reason)
     if engine == "hoomd":
-        from .engines.hoomd_plan import detect_features
-
         say(detect_features().describe())
     say(f"gelnet selftest --engine {engine}: pair forces against the CM-DPD formulas")
     rows = force_rows(engine, fn)

@@ -16,6 +16,7 @@ from ._kernels_meta import (
     NPRM, NTAB, P_CRANGE, P_DT, P_HMIN, P_KAPPA, P_KT, T_A, T_FC, T_GAMMA, T_LUB, T_LUBCUT, T_MCUT, T_MORSE, T_RCC,
     T_RCD, T_RCUT,
 )
+from ._placement import random_placement
 from .scene import Scene
 
 __all__ = ["Stage", "stages", "build_system", "pair_table", "contact_stability", "initial_state", "place_solvent"]
@@ -137,8 +138,6 @@ def initial_state(scene: Scene, sysd: dict | None = None) -> tuple[np.ndarray, n
     (:func:`place_solvent`), then Maxwell-Boltzmann velocities at the scene's kT with the centre-of-mass
     momentum removed, all from one random stream.
     """
-    from ._placement import random_placement
-
     sysd = build_system(scene) if sysd is None else sysd
     rng = np.random.default_rng(scene.protocol.seed)
     n = len(sysd["typ"])

@@ -24,12 +24,12 @@ from pathlib import Path
 
 import numpy as np
 
+from ..._validation import check_choice
 from ...errors import MissingDependencyError
 from ..protocol import build_system, initial_state, stages
-from ..rundir import (
-    SimulationResult, check_fresh_out, default_out, gsd_frame, log_entries,
-)
+from ..rundir import SimulationResult, check_fresh_out, default_out, gsd_frame, log_entries, result
 from ..scene import Scene, load_scene
+from . import ENGINES, get_engine
 
 __all__ = ["Engine", "RunState", "require_module", "stage_loop", "begin", "run"]
 
@@ -151,8 +151,6 @@ class RunState:
         self.disp = np.zeros((self.n, 3))
 
     def result(self, *, wall: float, steps_run: int, resumed: bool) -> SimulationResult:
-        from ..rundir import result
-
         return result(self.scene, self.out, n_particles=self.n, n_colloids=self.sysd["n_colloids"],
                       n_steps=self.step, wall=wall, steps_run=steps_run, resumed=resumed)
 
@@ -313,9 +311,6 @@ def run(scene, *, engine: str | None = None, out=None, resume: bool = False, pro
     >>> res = run({"name": "tiny", "system": {"L": 14.0}, "protocol": {"equilibrate": 0.01, "gelate": 0.01}},
     ...           out=tmp_path / "tiny")  # doctest: +SKIP
     """
-    from ..._validation import check_choice
-    from . import ENGINES, get_engine
-
     scene = load_scene(scene)
     engine = scene.engine if engine is None else engine
     check_choice(engine, "engine", "gelnet.sim.run", ENGINES)

@@ -20,7 +20,8 @@ import numpy as np
 
 import gelnet
 import gelnet.sim as gs
-from gelnet.sim import _engine as E
+from gelnet.sim.engines.embedded import EmbeddedRun
+from gelnet.sim.rundir import open_gsd
 
 HERE = Path(__file__).resolve().parent
 KEEP = (0.0, 0.1, 0.2, 0.3, 0.5, 1.0, 2.0, 3.0)
@@ -31,7 +32,7 @@ def shear_demo_gel(out: Path) -> Path:
     sc = gs.load_scene("demo").replace(**{
         "protocol.shear": {"strain": 3.0, "mason": 0.6, "kappa": 10.0, "relax": 10.0},
         "output.shear_frame_period": 40, "output.shear_log_period": 40})
-    r = E._Run(sc, out, progress=True)
+    r = EmbeddedRun(sc, out, progress=True)
     f = gsd.hoomd.open(gelnet.datasets.demo_gel(as_path=True))[0]
     r.pos = np.array(f.particles.position, dtype=np.float64)
     r.vel = np.array(f.particles.velocity, dtype=np.float64)
@@ -42,11 +43,11 @@ def shear_demo_gel(out: Path) -> Path:
     gi = names.index("gelate")
     g = r.stages[gi]
     # the demo run's equilibrate + gelate ended at step 302,000: continue its step count
-    r.stages[gi] = E.Stage("gelate", int(f.configuration.step) - r.stages[0].n_steps, g.kT, g.D0, g.kappa, g.rate)
+    r.stages[gi] = gs.Stage("gelate", int(f.configuration.step) - r.stages[0].n_steps, g.kT, g.D0, g.kappa, g.rate)
     r.step = int(f.configuration.step)
     r.stage_index = gi + 1
-    r.gsd = E._open_gsd(out / sc.output.gsd, "w")
-    r.log = E._open_gsd(out / sc.output.log, "w")
+    r.gsd = open_gsd(out / sc.output.gsd, "w")
+    r.log = open_gsd(out / sc.output.log, "w")
     sc.write(out / "scene.toml")
     r.enter_stage()
     r.loop(entered=True)

@@ -21,11 +21,7 @@ MAX_FUNCTION_LINES = 120
 
 #: Functions over the limit while the restructure of #17 is in progress (other areas are still being split); the
 #: lead removes this list, and the xfail, after merging.
-KNOWN_LONG = {
-    "gelnet/_analyze.py::analyze",
-    "gelnet/sim/_hoomd.py::hoomd_plan",
-    "gelnet/topology/_clusters.py::clusters",
-}
+KNOWN_LONG: set = set()  # every function of issue #17's list is split or says why it is long
 
 DATA_MODEL = ("gelnet.box", "gelnet.frame", "gelnet.errors", "gelnet._validation")
 ALGORITHMS = ("gelnet.io", "gelnet.topology", "gelnet.mechanics", "gelnet.yielding", "gelnet.sim")
@@ -166,7 +162,6 @@ def test_no_new_long_functions():
     assert new == [], f"functions over {MAX_FUNCTION_LINES} lines without a 'long:' comment saying why: {new}"
 
 
-@pytest.mark.xfail(strict=False, reason="other areas of #17 are still splitting their functions (KNOWN_LONG)")
 def test_no_function_over_120_lines_without_a_reason():
     long = _long_functions()
     assert long == [], (

@@ -30,7 +30,8 @@ from typing import TYPE_CHECKING, Any, Callable
 import numpy as np
 
 from .._validation import check_choice, check_int
-from ..errors import InvalidInputError, MissingDependencyError
+from ..errors import InvalidInputError
+from ..lib.optional import require
 from ..frame import Frame
 
 if TYPE_CHECKING:  # annotations only (base imports this module)
@@ -438,14 +439,8 @@ def map_frames(
             with FramePool(n_jobs) as fresh:
                 return _run_on_pool(fresh, worker, source, _chunks(indices, n_jobs, chunk_size), context, bar)
         # dask
-        try:
-            import dask
-        except ImportError as exc:
-            raise MissingDependencyError(
-                f"The 'dask' backend of {func} needs the optional package 'dask', which could not be imported ({exc}). "
-                "Install it with: pip install 'gelnet[dask]' (or pip install dask distributed), or use "
-                "backend='processes'."
-            ) from exc
+        dask = require("dask", "dask", f"The 'dask' backend of {func}", extra="dask",
+                       hint="Or use backend='processes'.")
         chunks = _chunks(indices, n_jobs, chunk_size)
         spec = source.spec
         ctx = dask.delayed(context, traverse=False)

@@ -35,7 +35,8 @@ from .._cache import file_digest, resolve_cache
 from .._validation import check_choice, check_float, check_int
 from .._version import __version__
 from ..classes import FIGURE_CLASSES
-from ..errors import CorruptFileError, FrameIndexError, InvalidInputError, MissingDependencyError, MissingFileError
+from ..errors import CorruptFileError, FrameIndexError, InvalidInputError, MissingFileError
+from ..lib.optional import require
 from ..frame import Frame
 from ._stages import (YIELD_TABLES, ClusterParams, ClustersStage, ContactsStage, EbcParams, EbcStage, ModulusStage,
                       PotentialParams, QuenchStage, ReadStage, TableParams, TableStage, YieldingParams, YieldingStage)
@@ -438,12 +439,7 @@ def distributed_edge_betweenness(
     n = network.n_particles
     client = None
     if backend == "dask":
-        try:
-            import dask
-        except ImportError as exc:
-            raise MissingDependencyError(
-                f"{func} needs the optional package 'dask' ({exc}). Install it with: pip install 'gelnet[dask]'."
-            ) from exc
+        dask = require("dask", "dask", func, extra="dask")
         try:
             from distributed import get_client
 
@@ -816,13 +812,7 @@ def analyze_many(
                     if bar is not None:
                         bar.update(1)
                 return out
-        try:
-            import dask
-        except ImportError as exc:
-            raise MissingDependencyError(
-                f"The 'dask' backend of {func} needs the optional package 'dask' ({exc}). "
-                "Install it with: pip install 'gelnet[dask]'."
-            ) from exc
+        dask = require("dask", "dask", f"The 'dask' backend of {func}", extra="dask")
         tasks = [dask.delayed(_analyze_kw, pure=False)(s, options) for s in sources]
         kwargs = {} if dask_scheduler is None else {"scheduler": dask_scheduler}
         out = list(dask.compute(*tasks, **kwargs))

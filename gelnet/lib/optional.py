@@ -9,7 +9,7 @@ from ..errors import MissingDependencyError
 __all__ = ["require"]
 
 
-def require(module: str, package: str, feature: str):
+def require(module: str, package: str, feature: str, *, extra: str | None = None, hint: str = ""):
     """Import an optional module, or raise MissingDependencyError naming the pip package.
 
     Parameters
@@ -20,6 +20,10 @@ def require(module: str, package: str, feature: str):
         The pip package that provides it (``"gsd"``).
     feature : str
         What needs it, the start of the message (``"Reading GSD files"``).
+    extra : str, optional
+        gelnet's extra that installs it (``"dask"`` -> ``pip install 'gelnet[dask]'``); default ``gelnet[all]``.
+    hint : str
+        A sentence appended to the message (an alternative that needs nothing more).
 
     Examples
     --------
@@ -31,5 +35,6 @@ def require(module: str, package: str, feature: str):
     except ImportError as exc:
         raise MissingDependencyError(
             f"{feature} needs the optional package {package!r}, which could not be imported ({exc}). "
-            f"Install it with: pip install {package}  (or pip install 'gelnet[all]')."
+            f"Install it with: pip install {package}  (or pip install 'gelnet[{extra or 'all'}]')."
+            + (f" {hint}" if hint else "")
         ) from exc

@@ -13,7 +13,8 @@ import numpy as np
 
 from .._atomic import atomic_directory, atomic_path, check_output_dir, write_table, write_text
 from ..classes import FIGURE_CLASSES
-from ..errors import InvalidInputError, MissingDependencyError
+from ..errors import InvalidInputError
+from ..lib.optional import require
 
 __all__ = ["Run", "Figure", "ReportResult", "load_run", "plot_overlaps", "plot_ebc_ccdf", "plot_composition",
            "plot_moduli", "plot_yielding", "plot_fabric", "plot_clusters", "render"]
@@ -60,14 +61,7 @@ class ReportResult:
 
 
 def _matplotlib():
-    try:
-        import matplotlib  # noqa: F401
-        from matplotlib.figure import Figure as MplFigure
-    except ImportError as exc:
-        raise MissingDependencyError(
-            f"gelnet.report needs matplotlib ({exc}). Install it with: pip install 'gelnet[plot]'."
-        ) from exc
-    return MplFigure
+    return require("matplotlib.figure", "matplotlib", "gelnet.report", extra="plot").Figure
 
 
 def load_run(source, *, label: str | None = None) -> Run:

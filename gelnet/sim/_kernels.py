@@ -43,7 +43,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from ..topology._contact_kernels import counting_sort, minus_partner_forces, pair_csr
+from ..lib.neighbours import counting_sort, minus_partner_forces, pair_csr
 from ._kernels_meta import (  # noqa: F401
     NPRM, NTAB, P_CRANGE, P_DT, P_HMIN, P_KAPPA, P_KT, T_A, T_FC, T_GAMMA, T_LUB, T_LUBCUT, T_MCUT, T_MORSE, T_RCC,
     T_RCD, T_RCUT,

@@ -10,7 +10,8 @@ from typing import Callable
 import numpy as np
 
 from .._validation import check_array, check_choice, check_float, check_int, check_rng
-from ..errors import InvalidInputError, MissingDependencyError, NotConvergedError
+from ..errors import InvalidInputError, NotConvergedError
+from ..lib.optional import require
 from ._embedding import node_embedding
 from ._network import ContactNetwork
 
@@ -288,14 +289,8 @@ def search_k(
 
 
 def _mixture():
-    try:
-        from sklearn.exceptions import ConvergenceWarning
-        from sklearn.mixture import GaussianMixture
-    except ImportError:  # pragma: no cover
-        raise MissingDependencyError(
-            "clusters needs scikit-learn. Install it with `pip install gelnet[clusters]`."
-        ) from None
-    return GaussianMixture, ConvergenceWarning
+    mixture = require("sklearn.mixture", "scikit-learn", "clusters", extra="clusters")
+    return mixture.GaussianMixture, require("sklearn.exceptions", "scikit-learn", "clusters").ConvergenceWarning
 
 
 def _one_blas_thread():
@@ -820,43 +815,14 @@ def clusters(
         raise InvalidInputError(f"The 'network' parameter of {func} must be a ContactNetwork. Got {type(network).__name__} instead.")
     check_choice(preset, "preset", func, tuple(PRESETS))
     check_choice(k_search, "k_search", func, _K_SEARCHES)
-    settings = _resolve(
-        preset,
-        walks_per_node=walks_per_node,
-        walk_length=walk_length,
-        dimensions=dimensions,
-        window=window,
-        epochs=epochs,
-        umap_epochs=umap_epochs,
-        umap_knn=umap_knn,
-        n_init=n_init,
-        k_rtol=k_rtol,
-        k_patience=k_patience,
-        search_sample=search_sample,
-        search_tol=search_tol,
-        umap_neighbors=umap_neighbors,
-        umap_min_dist=umap_min_dist,
-        criterion=criterion,
-        merge=merge,
-    )
-    for name in ("walks_per_node", "walk_length", "dimensions", "window", "epochs", "n_init"):
-        settings[name] = check_int(settings[name], name, func, low=1)
-    settings["k_rtol"] = check_float(settings["k_rtol"], "k_rtol", func, low=0.0)
-    check_choice(settings["umap_knn"], "umap_knn", func, ("umap", "exact"))
-    settings["k_patience"] = check_int(settings["k_patience"], "k_patience", func, low=1)
-    settings["search_sample"] = check_int(settings["search_sample"], "search_sample", func, low=2, allow_none=True)
-    settings["search_tol"] = check_float(settings["search_tol"], "search_tol", func, low=0.0, low_inclusive=False,
-                                         allow_none=True)
-    settings["umap_epochs"] = check_int(settings["umap_epochs"], "umap_epochs", func, low=1, allow_none=True)
+    settings = _validated_settings(
+        preset, merge_resolution, walks_per_node=walks_per_node, walk_length=walk_length, dimensions=dimensions,
+        window=window, epochs=epochs, umap_epochs=umap_epochs, umap_knn=umap_knn, n_init=n_init, k_rtol=k_rtol,
+        k_patience=k_patience, search_sample=search_sample, search_tol=search_tol, umap_neighbors=umap_neighbors,
+        umap_min_dist=umap_min_dist, criterion=criterion, merge=merge)
     p = check_float(p, "p", func, low=0.0, low_inclusive=False)
     q = check_float(q, "q", func, low=0.0, low_inclusive=False)
     umap_dims = check_int(umap_dims, "umap_dims", func, low=1)
-    settings["umap_neighbors"] = check_int(settings["umap_neighbors"], "umap_neighbors", func, low=2)
-    settings["umap_min_dist"] = check_float(settings["umap_min_dist"], "umap_min_dist", func, low=0.0)
-    check_choice(settings["criterion"], "criterion", func, CRITERIA)
-    if not isinstance(settings["merge"], (bool, np.bool_)):
-        raise InvalidInputError(f"The 'merge' parameter of {func} must be a bool. Got {settings['merge']!r} instead.")
-    settings["merge_resolution"] = check_float(merge_resolution, "merge_resolution", func, low=0.0, low_inclusive=False)
     workers = check_int(workers, "workers", func, low=1)
     check_choice(method, "method", func, METHODS)
     resolution = check_float(resolution, "resolution", func, low=0.0, low_inclusive=False)
@@ -921,6 +887,28 @@ def clusters(
     return Clusters(labels, k, int(run["k_bic"]), run["table"], run["bic_refit"], nodes, embedding, run["report"],
                     params, timings, tuple(notes), agreement=agreement, bridge_agreement=bridge_agreement,
                     seed_ari=seed_ari, runs=np.stack([rn["labels"] for rn in runs]) if n_seeds > 1 else None)
+
+
+def _validated_settings(preset, merge_resolution, **overrides) -> dict:
+    """The preset's settings with the caller's overrides (None: the preset's value), each checked (clusters' errors)."""
+    func = "clusters"
+    settings = _resolve(preset, **overrides)
+    for name in ("walks_per_node", "walk_length", "dimensions", "window", "epochs", "n_init"):
+        settings[name] = check_int(settings[name], name, func, low=1)
+    settings["k_rtol"] = check_float(settings["k_rtol"], "k_rtol", func, low=0.0)
+    check_choice(settings["umap_knn"], "umap_knn", func, ("umap", "exact"))
+    settings["k_patience"] = check_int(settings["k_patience"], "k_patience", func, low=1)
+    settings["search_sample"] = check_int(settings["search_sample"], "search_sample", func, low=2, allow_none=True)
+    settings["search_tol"] = check_float(settings["search_tol"], "search_tol", func, low=0.0, low_inclusive=False,
+                                         allow_none=True)
+    settings["umap_epochs"] = check_int(settings["umap_epochs"], "umap_epochs", func, low=1, allow_none=True)
+    settings["umap_neighbors"] = check_int(settings["umap_neighbors"], "umap_neighbors", func, low=2)
+    settings["umap_min_dist"] = check_float(settings["umap_min_dist"], "umap_min_dist", func, low=0.0)
+    check_choice(settings["criterion"], "criterion", func, CRITERIA)
+    if not isinstance(settings["merge"], (bool, np.bool_)):
+        raise InvalidInputError(f"The 'merge' parameter of {func} must be a bool. Got {settings['merge']!r} instead.")
+    settings["merge_resolution"] = check_float(merge_resolution, "merge_resolution", func, low=0.0, low_inclusive=False)
+    return settings
 
 
 def _gmm_run(network, nodes, settings, seeds, p, q, umap_dims, k_search, k_max, workers, validate, keep, bar):
@@ -1044,14 +1032,9 @@ def modularity_communities(network: ContactNetwork, *, method: str = "leiden", r
     s = int(check_rng(seed, func).integers(0, 2**31 - 1)) if not isinstance(seed, (int, np.integer)) else int(seed)
     n = network.n_particles
     if method == "leiden":
-        try:
-            import igraph
-            import leidenalg
-        except ImportError:
-            raise MissingDependencyError(
-                "method='leiden' needs leidenalg and igraph. Install them with `pip install gelnet[clusters]`, or use "
-                "method='louvain' (networkx)."
-            ) from None
+        alt = "Or use method='louvain' (networkx)."
+        igraph = require("igraph", "igraph", "method='leiden'", extra="clusters", hint=alt)
+        leidenalg = require("leidenalg", "leidenalg", "method='leiden'", extra="clusters", hint=alt)
         g = igraph.Graph(n=n, edges=np.stack([network.i, network.j], 1).tolist())
         part = leidenalg.find_partition(g, leidenalg.RBConfigurationVertexPartition, resolution_parameter=resolution,
                                         n_iterations=-1, seed=s)
@@ -1278,12 +1261,9 @@ def _exact_knn(vectors, k):
 
 
 def _umap(vectors, dims, neighbors, epochs, seed, knn="umap", min_dist=0.1):
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", ImportWarning)  # "Tensorflow not installed; ParametricUMAP ..."
-            import umap
-    except ImportError:  # pragma: no cover
-        raise MissingDependencyError("clusters needs umap-learn. Install it with `pip install gelnet[clusters]`.") from None
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ImportWarning)  # "Tensorflow not installed; ParametricUMAP ..."
+        umap = require("umap", "umap-learn", "clusters", extra="clusters")
     import inspect
 
     _cache_umap_kernels(umap)

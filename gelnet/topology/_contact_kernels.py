@@ -12,9 +12,6 @@ import numpy as np
 from ..lib.neighbours import cell_list_contacts
 from ..lib.pbc import minimum_image_fractional_numpy
 
-# Re-export shim: gelnet/sim/_kernels.py and gelnet/yielding/_d2min.py import these from here; remove once they
-# import gelnet.lib.neighbours (issue #17).
-from ..lib.neighbours import counting_sort, minus_partner_forces, pair_csr  # noqa: F401
 
 __all__ = ["cell_list_contacts", "brute_force_contacts", "kdtree_contacts"]
 

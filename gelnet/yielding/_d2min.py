@@ -11,6 +11,7 @@ from .._validation import check_choice, check_float, check_int
 from ..errors import BoxTooSmallError, InvalidInputError
 from ..frame import Frame, require_particles
 from ..io import as_frame
+from ..lib.neighbours import cell_list_contacts
 from ._classes import particle_classes, resolve_classes
 from ._kinematics import affine_map, pair_separations
 from ._reference import ReferenceAnalysis
@@ -58,8 +59,6 @@ class D2minResult:
 
 def neighbor_pairs(frame: Frame, cutoff: float, func: str = "neighbor_pairs"):
     """Pairs i < j with minimum-image centre distance <= cutoff, and their separation vectors r_j - r_i."""
-    from ..topology import _contact_kernels as K
-
     box = frame.box
     widths = box.widths
     for k in range(3):
@@ -71,7 +70,7 @@ def neighbor_pairs(frame: Frame, cutoff: float, func: str = "neighbor_pairs"):
     s = box.fractional(frame.positions)
     radii = np.zeros(frame.n_particles)
     radii.setflags(write=False)  # same numba signature as contact_network's (read-only radii): no second compile
-    i, j, vec, _ = K.cell_list_contacts(s, box.matrix, box.periodic, radii, cutoff, cutoff)
+    i, j, vec, _ = cell_list_contacts(s, box.matrix, box.periodic, radii, cutoff, cutoff)
     order = np.lexsort((j, i))
     return i[order].astype(np.int64), j[order].astype(np.int64), np.ascontiguousarray(vec[order])
 

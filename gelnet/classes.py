@@ -5,14 +5,16 @@ Every part of gelnet that turns a bond table into per-class masks (the summaries
 :func:`table_masks`, so a class means the same everywhere, and **"other"** — the paper's grey class —
 is always *the bonds in none of the registered classes present in the table*.
 
-To add a bond class: compute its column in :func:`gelnet.topology.bond_table`, add one
-:class:`BondClass` line to :data:`REGISTRY`, and its name to :data:`FIGURE_CLASSES` if the per-class
-figures should show it (docs/design.md shows a worked example).
+To add a bond class: one :class:`BondClass` line in :data:`REGISTRY`; a class that follows from the
+contact network alone gives ``derive`` and :func:`gelnet.topology.bond_table` adds its column (an
+expensive class computes its column in ``bond_table`` instead, behind a ``classes=`` name). Add its name
+to :data:`FIGURE_CLASSES` if the per-class figures should show it (docs/design.md shows a worked example).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -40,12 +42,17 @@ class BondClass:
         that marks it (the ``bridge`` column holds "none", "SB" or "MB").
     label : str
         Human-readable name for figures.
+    derive : callable, optional
+        ``derive(network) -> (n_bonds,) bool`` for a class that follows from the
+        :class:`~gelnet.topology.ContactNetwork` alone (cheap: every bond table gets its column).
+        None: the column is computed by :func:`gelnet.topology.bond_table` when asked for.
     """
 
     name: str
     column: str
     value: str | None = None
     label: str = ""
+    derive: Callable | None = None
 
     def mask(self, table, rows=None) -> np.ndarray:
         """(n,) bool mask of the table's rows (or of ``table.iloc[rows]``) in this class."""

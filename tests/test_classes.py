@@ -71,3 +71,23 @@ def test_one_meaning_of_other_everywhere(rng):
     np.testing.assert_array_equal(yl2["other"], topo["other"])
     by2 = res.by_class(shuffled, normalize=None).set_index("class")
     assert by2.loc["other", "G_A_sum"] == pytest.approx(by.loc["other", "G_A_sum"])
+
+
+def test_a_new_class_is_one_registry_line(monkeypatch):
+    """docs/design.md's worked example: an LL class added by one BondClass line with ``derive`` reaches the bond
+    table, the masks, "other" and the yielding class resolution, checked by hand on a bimodal lattice."""
+    import gelnet.classes as C
+    from gelnet.topology import bond_table
+
+    ll = C.BondClass("LL", "is_LL", None, "large-large bonds", derive=lambda net: np.asarray(net.kind) == "LL")
+    monkeypatch.setattr(C, "REGISTRY", C.REGISTRY + (ll,))
+    pos = np.array([[x, y, z] for x in range(4) for y in range(4) for z in range(4)], float) * 2.0  # touching SC
+    frame = gelnet.Frame(pos, np.ones(len(pos)), gelnet.Box(8, 8, 8),
+                         types=np.where(np.arange(len(pos)) % 3 == 0, "L", "S"))
+    t = bond_table(frame, classes=("tetrahedra",))
+    kind = t["kind"].astype(str).to_numpy()
+    assert "is_LL" in t and np.array_equal(t["is_LL"].to_numpy(), kind == "LL") and (kind == "LL").any()
+    m = table_masks(t)
+    assert np.array_equal(m["LL"], kind == "LL")
+    assert np.array_equal(m["other"], ~(m["tetrahedra"] | m["LL"]))
+    assert "LL" in class_names()

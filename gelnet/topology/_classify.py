@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import classes as _registry
 from ..classes import table_masks
 from .._validation import check_choice, check_float
 from ..errors import InvalidInputError
@@ -142,6 +143,10 @@ def bond_table(
         cols["bridge"] = pd.Categorical(np.asarray(_bridges.bridges(network, labels)), categories=["none", "SB", "MB"])
         cols["bridge_confidence"] = (np.full(network.n_bonds, np.nan) if confidence is None
                                      else np.asarray(confidence, dtype=np.float64))
+    for c in _registry.REGISTRY:
+        # classes that follow from the network alone (gelnet/classes.py): cheap, so every table has them
+        if c.derive is not None and c.column not in cols:
+            cols[c.column] = np.asarray(c.derive(network), dtype=bool)
     table = pd.DataFrame(cols)
     table.attrs.update(
         {

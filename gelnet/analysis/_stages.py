@@ -7,9 +7,11 @@ Cache keys (namespace, input, parameters) are those gelnet has always used, so a
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import os
+import threading
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,6 +32,19 @@ __all__ = ["ReadStage", "QuenchStage", "ContactsStage", "TableStage", "EbcStage"
 ANALYZE_PRESET = "calibrated"
 #: The yielding tables, in the order they are computed (and written).
 YIELD_TABLES = ("survival", "d2min", "fabric", "bond_strain", "stress")
+
+#: warnings.catch_warnings swaps the process-wide filter list (Python < 3.14), so two threads inside it at once (the
+#: dask threads scheduler running several analyses) restore each other's filters mid-block: a warning that one
+#: analysis should record then escapes, or raises under an "error" filter. The stages capture under this lock.
+_WARNINGS_LOCK = threading.RLock()
+
+
+@contextlib.contextmanager
+def _captured_warnings():
+    """Record every warning of the block (a list of WarningMessage), one thread at a time."""
+    with _WARNINGS_LOCK, warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        yield caught
 
 
 def _int_seed(seed) -> bool:
@@ -213,8 +228,7 @@ class ClustersStage(Stage):
     Params = ClusterParams
 
     def run(self, ctx):
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
+        with _captured_warnings() as caught:
             plan = self.plan(ctx)
             value, hit = self.cached_value(ctx, plan)
         self.apply(ctx, value, plan)
@@ -314,8 +328,7 @@ class ModulusStage(Stage):
     def compute(self, ctx, pot):
         from ..mechanics import shear_modulus
 
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
+        with _captured_warnings() as caught:
             res = shear_modulus(ctx.frame, potential=pot, network=ctx.network)
         return res, [f"modulus: {w.message}" for w in caught]
 
@@ -430,8 +443,7 @@ class YieldingStage(Stage):
         common = dict(reference=ref, network=ctx.network, frames=idx, backend=p.backend, n_jobs=p.n_jobs,
                       progress=ctx.progress)
         out, notes, unavailable, overshoot = {}, [], {}, None
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
+        with _captured_warnings() as caught:
             out["survival"] = Y.bond_survival(src, classes=cls_table, threshold=plan["threshold"], **common)
             out["d2min"] = Y.d2min_series(src, cutoff=plan["cutoff"], classes=cls_table, **common).table
             out["fabric"] = Y.bond_orientation(src, classes=cls_table, **common)

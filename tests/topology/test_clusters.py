@@ -475,9 +475,9 @@ def test_criteria_bic_bic_k_and_icl_by_hand(rng):
             bic_k = gm.bic(X)
         assert out["bic"][k] == pytest.approx(bic_k, rel=1e-12)
         assert out["bic-k"][k] == pytest.approx(-2 * ll + k * np.log(len(X)), rel=1e-9)
-        with np.errstate(under="ignore"):
+        with np.errstate(under="ignore"):  # memberships ~1e-300 times their log underflow (to 0, as gelnet's)
             t = gm.predict_proba(X)
-        ent = -np.sum(t * np.log(np.clip(t, 1e-300, None)))
+            ent = -np.sum(t * np.log(np.clip(t, 1e-300, None)))
         assert out["icl"][k] == pytest.approx(bic_k + 2 * ent, rel=1e-9)
 
 

@@ -42,12 +42,15 @@ def test_hessian_and_xi_match_finite_differences(n, kappa, rng):
     H = hessian(frame, potential=pot, network=net).toarray()
     Hn = model.numeric_hessian(x, eps=1e-7)
     np.testing.assert_allclose(H, Hn, atol=1e-6 * np.abs(Hn).max())
-    # Xi: mixed derivative d/dgamma of the gradient under affine shear
-    eps = 1e-6
-    bp, xp = sheared(box, x, eps)
-    bm, xm = sheared(box, x, -eps)
-    gp, gm = model.gradient(xp, bp), model.gradient(xm, bm)
-    mixed = ((gp - gm) / (2 * eps)).reshape(-1, 3)
+    # Xi: mixed derivative d/dgamma of the gradient under affine shear; central differences at eps and eps/2 combined
+    # by Richardson extrapolation (the O(eps^2) truncation of a kappa a = 100 Morse pair near contact reached 2e-6 of
+    # |Xi| for GELNET_TEST_SEED=6 with one difference at eps = 1e-6)
+    def central(eps):
+        bp, xp = sheared(box, x, eps)
+        bm, xm = sheared(box, x, -eps)
+        return ((model.gradient(xp, bp) - model.gradient(xm, bm)) / (2 * eps)).reshape(-1, 3)
+
+    mixed = (4 * central(1e-6) - central(2e-6)) / 3
     xi_exact = affine_force_field(frame, potential=pot, network=net, force_term=True)
     np.testing.assert_allclose(xi_exact, mixed, atol=1e-6 * np.abs(mixed).max())
     # the paper's Xi differs by F_y e_x

@@ -127,7 +127,10 @@ def test_gmm_search_matches_exhaustive_on_planted_blobs(rng):
 def test_gmm_search_on_a_subsample_finds_the_full_data_k(rng):
     """search_sample: mixtures of the search fitted on a subsample, BIC scaled to N, final refit on all."""
     k_true = int(rng.integers(2, 6))
-    centres = rng.normal(scale=12.0, size=(k_true, 4))
+    while True:  # well-separated unit clusters (>= 8 sigma apart), so that k_true is the answer on any half of them
+        centres = rng.normal(scale=12.0, size=(k_true, 4))
+        if min(np.linalg.norm(a - c) for n, a in enumerate(centres) for c in centres[n + 1:]) >= 8.0:
+            break
     pts = np.concatenate([c + rng.normal(size=(200, 4)) for c in centres])
     truth = np.repeat(np.arange(k_true), 200)
     seed = int(rng.integers(2**31))

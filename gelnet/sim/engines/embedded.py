@@ -260,9 +260,12 @@ def stage_skin(stage: Stage, dt: float, Ly: float, *, base: float = SKIN) -> flo
 
 
 #: below this many particles the engine runs on one thread whatever numba's thread count: a step of a small
-#: system is too short to pay for waking threads three times (and on a loaded machine a descheduled thread
-#: stalls every step). Results do not depend on the thread count either way.
-PARALLEL_MIN_PARTICLES = 5000
+#: system is too short to pay for waking threads three times. Above it the thread tuner measures 1 and k threads
+#: while running and keeps the faster (on a loaded machine a descheduled thread stalls every step: one wins).
+#: Results do not depend on the thread count either way. Was 5000 (session 3 measured two threads slower on the
+#: 1990-colloid demo); re-measured 2026-12-17 on a quiet 2-core machine: the demo's first 82,000 steps in 12.8 s
+#: and 13.7 s with the tuner against 19.2 s and 18.2 s on one thread (bench_sim: 10,600 vs 7,200 steps/s).
+PARALLEL_MIN_PARTICLES = 1000
 
 
 #: let the engine choose between 1 thread and numba's thread count by measuring (see :class:`_ThreadTuner`)

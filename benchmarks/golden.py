@@ -91,19 +91,10 @@ def _api(traj: Path, out: Path) -> None:
 
 
 def _engines():
-    engines = ["embedded"]
-    try:
-        from gelnet.sim.engines import lammps  # noqa: F401
-        import lammps  # noqa: F401
-        engines.append("lammps")
-    except Exception:
-        pass
-    try:
-        import hoomd  # noqa: F401
-        engines.append("hoomd")
-    except Exception:
-        pass
-    return engines
+    """The registered engines that can run here (``Engine.available``)."""
+    from gelnet.sim.engines import ENGINES, get_engine
+
+    return [e for e in ENGINES if get_engine(e).available()[0]]
 
 
 def _tiny_scene(path: Path, shear: bool = True) -> None:

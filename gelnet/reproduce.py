@@ -112,19 +112,16 @@ def _simulate_all(runs, engine, progress, jobs, say):
 
     threads = max(1, cpus // jobs)
     say(f"reproduce: {len(runs)} simulations, {jobs} at a time (worker processes, {threads} thread(s) each)")
-    futures = {}
-    with cf.ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as pool:
-        try:
-            for label, scene, run_dir in runs:
-                futures[label] = pool.submit(_simulate, scene.to_dict(), engine, str(run_dir), progress, threads)
-            for label, _, run_dir in runs:
-                futures[label].result()
-                say(f"reproduce: {label} done -> {run_dir}")
-        except BaseException:
-            # Ctrl-C or a failed run: drop the queued runs (each finished or interrupted one resumes on a rerun)
-            for f in futures.values():
-                f.cancel()
-            raise
+    pool = cf.ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"))
+    try:
+        futures = {label: pool.submit(_simulate, scene.to_dict(), engine, str(run_dir), progress, threads)
+                   for label, scene, run_dir in runs}
+        for label, _, run_dir in runs:
+            futures[label].result()
+            say(f"reproduce: {label} done -> {run_dir}")
+    finally:
+        # after Ctrl-C or a failed run the queued runs are dropped (a finished or interrupted one resumes on a rerun)
+        pool.shutdown(wait=True, cancel_futures=True)
     return {label: f.result() for label, f in futures.items()}
 
 

@@ -47,9 +47,10 @@ def test_dpd_fluid_holds_kT_and_conserves_momentum(tmp_path, seed):
     res = gs.run(sc, out=tmp_path / "dpd")
     kT, nw = _solvent_kT(res)
     assert nw == pytest.approx(3 * (7.0**3 - 4 / 3 * np.pi / 8), abs=1)
-    # ~1,000 beads over 1 time unit right after equilibration: measured over 10 seeds 0.1006 +- 0.0017 (the
-    # global kinetic energy decorrelates in ~1 time unit); 6 % is 3.5 sigma. The 1 % test (20 time units) is slow.
-    assert kT == pytest.approx(0.1, rel=0.06)
+    # ~1,000 beads over 1 time unit right after equilibration: measured over 42 seeds 0.1008 +- 0.0018, extremes
+    # 0.0969 and 0.1061 (the global kinetic energy decorrelates in ~1 time unit; CI drew the 0.1061 seed at the 6 %
+    # bound this test had); 9 % is 5 sigma. The 1 % test (20 time units) is slow.
+    assert kT == pytest.approx(0.1, rel=0.09)
     _momentum_is_conserved(res)
 
 

@@ -254,6 +254,7 @@ def _cmd_reproduce(args) -> int:
     r = reproduce(args.out, scale=args.scale, systems=[s.strip() for s in args.systems.split(",") if s.strip()],
                   sim_seeds=_int_list(args.sim_seeds, "--sim-seeds"),
                   cluster_seeds=_int_list(args.cluster_seeds, "--cluster-seeds"), engine=args.engine,
+                  cluster_options=None if args.cluster_preset is None else {"preset": args.cluster_preset},
                   jobs=args.jobs, progress=not args.quiet, say=(lambda m: None) if args.quiet else (lambda m: print(m, file=sys.stderr)))
     counts = r.findings["verdict"].value_counts().to_dict()
     print(f"findings: {r.out / 'findings.csv'} ({', '.join(f'{v} {k}' for k, v in counts.items())}); "
@@ -356,6 +357,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--systems", default="small,bimodal,large", help="comma-separated subset of small,bimodal,large")
     p.add_argument("--sim-seeds", default="1,2", help="comma-separated simulation seeds")
     p.add_argument("--cluster-seeds", default="0,1,2", help="comma-separated clustering seeds")
+    p.add_argument("--cluster-preset", default=None, choices=("paper", "fast", "calibrated"),
+                   help="clustering preset of the analyses (default: reproduce's, see gelnet.reproduce)")
     p.add_argument("--engine", default="embedded", choices=_EngineNames())
     p.add_argument("--jobs", type=int, default=None,
                    help="simulations run side by side, one process each (default: one per core)")

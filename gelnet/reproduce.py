@@ -110,6 +110,8 @@ def _simulate_all(runs, engine, progress, jobs, say):
     import concurrent.futures as cf
     import multiprocessing as mp
 
+    from .sim.rundir import SimulationError
+
     threads = max(1, cpus // jobs)
     say(f"reproduce: {len(runs)} simulations, {jobs} at a time (worker processes, {threads} thread(s) each)")
     pool = cf.ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"))
@@ -117,7 +119,14 @@ def _simulate_all(runs, engine, progress, jobs, say):
         futures = {label: pool.submit(_simulate, scene.to_dict(), engine, str(run_dir), progress, threads)
                    for label, scene, run_dir in runs}
         for label, _, run_dir in runs:
-            futures[label].result()
+            try:
+                futures[label].result()
+            except cf.process.BrokenProcessPool as e:
+                raise SimulationError(
+                    f"A simulation worker process of reproduce died ({label}). Called from a script? The workers "
+                    "are spawned and import the script again: put the call under `if __name__ == \"__main__\":`. "
+                    "Otherwise the machine may be out of memory; jobs=1 (--jobs 1) runs the simulations in this "
+                    "process, one at a time.") from e
             say(f"reproduce: {label} done -> {run_dir}")
     finally:
         # after Ctrl-C or a failed run the queued runs are dropped (a finished or interrupted one resumes on a rerun)

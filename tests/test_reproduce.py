@@ -83,3 +83,28 @@ def test_parallel_simulations_equal_serial_ones(tmp_path):
             for fa, fb in zip(a, b):
                 np.testing.assert_array_equal(fa.particles.position, fb.particles.position)
                 np.testing.assert_array_equal(fa.particles.velocity, fb.particles.velocity)
+
+
+def test_a_dead_worker_says_what_to_do(tmp_path, monkeypatch):
+    """A worker that dies (the classic cause: a script without a __main__ guard under spawn) is one clear error."""
+    import concurrent.futures as cf
+
+    from gelnet.reproduce import _simulate_all
+    from gelnet.sim.rundir import SimulationError
+
+    class DeadPool:
+        def __init__(self, *a, **k):
+            pass
+
+        def submit(self, *a, **k):
+            f = cf.Future()
+            f.set_exception(cf.process.BrokenProcessPool("A process in the process pool was terminated abruptly"))
+            return f
+
+        def shutdown(self, *a, **k):
+            pass
+
+    monkeypatch.setattr(cf, "ProcessPoolExecutor", DeadPool)
+    runs = [(f"bimodal {s}", _scene("bimodal", "reduced", s, None), tmp_path / f"r-{s}") for s in (1, 2)]
+    with pytest.raises(SimulationError, match=r'if __name__ == "__main__":.*--jobs 1'):
+        _simulate_all(runs, "embedded", False, 2, lambda m: None)

@@ -84,7 +84,7 @@ def _quiescent_frame(traj, scene) -> int:
 
 
 def _simulate(scene_dict, engine, run_dir, progress, threads):
-    """One simulation (a worker of :func:`reproduce`'s process pool, or called in-process): its trajectory path."""
+    """One simulation (in a worker of :func:`reproduce`'s process pool, or in-process): its trajectory path."""
     from . import sim
     from .lib.parallel import numba_threads
 
@@ -95,43 +95,77 @@ def _simulate(scene_dict, engine, run_dir, progress, threads):
     return str(res.trajectory)
 
 
-def _simulate_all(runs, engine, progress, jobs, say):
-    """Run every (label, scene, run_dir) of ``runs``; ``jobs`` > 1: that many worker processes (spawned), each
-    with cpu_count // jobs numba threads. Returns {label: trajectory path}."""
-    import os
+def _study(scene_dict, engine, run_dir, progress, threads, cluster_seeds, cluster_options, cache):
+    """One simulation, then its analyses (one per clustering seed): what :func:`reproduce` records of the run.
 
-    cpus = os.cpu_count() or 1
-    if jobs <= 1 or len(runs) == 1:
+    A worker of the process pool runs the whole chain, so the analyses of a finished run overlap the simulations
+    still running in the other workers."""
+    from threadpoolctl import threadpool_limits
+
+    from . import sim
+    from .analysis import analyze
+    from .lib.parallel import numba_threads
+
+    traj = _simulate(scene_dict, engine, run_dir, progress, threads)
+    q = _quiescent_frame(traj, sim.Scene.from_dict(scene_dict))
+    adirs = []
+    with numba_threads(threads), threadpool_limits(threads):
+        for c in cluster_seeds:
+            adir = Path(run_dir) / f"analysis-{c}"
+            analyze(traj, reference=q, seed=int(c), cluster_options=cluster_options, cache=cache,
+                    progress=progress).write(adir)
+            adirs.append(str(adir))
+    return {"trajectory": traj, "quiescent_frame": q, "analyses": adirs}
+
+
+def _in_pool(calls, jobs, say):
+    """Run ``calls`` = [(label, function, args)]; ``jobs`` > 1: in that many spawned worker processes, longest
+    first as given. Returns {label: result}."""
+    import time
+
+    t0 = time.perf_counter()
+    if jobs <= 1 or len(calls) == 1:
         out = {}
-        for label, scene, run_dir in runs:
-            say(f"reproduce: {label} -> {run_dir}")
-            out[label] = _simulate(scene.to_dict(), engine, run_dir, progress, None)
+        for label, fn, args in calls:
+            say(f"reproduce: {label}")
+            out[label] = fn(*args)
+            say(f"reproduce: {label} done ({time.perf_counter() - t0:.0f} s)")
         return out
     import concurrent.futures as cf
     import multiprocessing as mp
 
     from .sim.rundir import SimulationError
 
-    threads = max(1, cpus // jobs)
-    say(f"reproduce: {len(runs)} simulations, {jobs} at a time (worker processes, {threads} thread(s) each)")
     pool = cf.ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"))
     try:
-        futures = {label: pool.submit(_simulate, scene.to_dict(), engine, str(run_dir), progress, threads)
-                   for label, scene, run_dir in runs}
-        for label, _, run_dir in runs:
+        futures = {pool.submit(fn, *args): label for label, fn, args in calls}
+        for f in cf.as_completed(futures):
             try:
-                futures[label].result()
+                f.result()
             except cf.process.BrokenProcessPool as e:
                 raise SimulationError(
-                    f"A simulation worker process of reproduce died ({label}). Called from a script? The workers "
-                    "are spawned and import the script again: put the call under `if __name__ == \"__main__\":`. "
-                    "Otherwise the machine may be out of memory; jobs=1 (--jobs 1) runs the simulations in this "
+                    f"A worker process of reproduce died ({futures[f]}). Called from a script? The workers are "
+                    "spawned and import the script again: put the call under `if __name__ == \"__main__\":`. "
+                    "Otherwise the machine may be out of memory; jobs=1 (--jobs 1) runs everything in this "
                     "process, one at a time.") from e
-            say(f"reproduce: {label} done -> {run_dir}")
+            say(f"reproduce: {futures[f]} done ({time.perf_counter() - t0:.0f} s)")
     finally:
         # after Ctrl-C or a failed run the queued runs are dropped (a finished or interrupted one resumes on a rerun)
         pool.shutdown(wait=True, cancel_futures=True)
-    return {label: f.result() for label, f in futures.items()}
+    return {label: f.result() for f, label in futures.items()}
+
+
+def _threads(jobs):
+    import os
+
+    return max(1, (os.cpu_count() or 1) // jobs) if jobs > 1 else None
+
+
+def _simulate_all(runs, engine, progress, jobs, say):
+    """The simulations of ``runs`` = [(label, scene, run_dir)] alone (``jobs`` at a time): {label: trajectory}."""
+    threads = _threads(jobs)
+    return _in_pool([(label, _simulate, (scene.to_dict(), engine, str(run_dir), progress, threads))
+                     for label, scene, run_dir in runs], jobs, say)
 
 
 def reproduce(out, *, scale: str = "reduced", systems=("small", "bimodal", "large"), sim_seeds=(1, 2),
@@ -172,8 +206,6 @@ def reproduce(out, *, scale: str = "reduced", systems=("small", "bimodal", "larg
     -------
     Reproduction
     """
-    from . import sim
-    from .analysis import analyze
     from .report import findings
 
     check_choice(scale, "scale", "reproduce", ("reduced", "full"))
@@ -195,22 +227,20 @@ def reproduce(out, *, scale: str = "reduced", systems=("small", "bimodal", "larg
 
     if jobs is None:
         jobs = min(len(scenes), os.cpu_count() or 1)
-    jobs = check_int(jobs, "jobs", "reproduce", low=1)
-    trajs = _simulate_all([(f"{system}, simulation seed {seed}", scene, out / system / f"sim-{seed}")
-                           for (system, seed), scene in scenes.items()], engine, progress, jobs, say)
-    for (system, seed), scene in scenes.items():
-        run_dir = out / system / f"sim-{seed}"
-        traj = trajs[f"{system}, simulation seed {seed}"]
-        q = _quiescent_frame(traj, scene)
-        for c in cluster_seeds:
-            adir = run_dir / f"analysis-{c}"
-            a = analyze(traj, reference=q, seed=int(c), cluster_options=cluster_options,
-                        cache=out / "cache", progress=progress)
-            a.write(adir)
-            analyses[system].append(adir)
+    jobs = min(check_int(jobs, "jobs", "reproduce", low=1), len(scenes))
+    if jobs > 1:
+        say(f"reproduce: {len(scenes)} runs (simulation, then its analyses), {jobs} at a time "
+            f"(worker processes, {_threads(jobs)} thread(s) each)")
+    calls = [(f"{system}, simulation seed {seed}", _study,
+              (scene.to_dict(), engine, str(out / system / f"sim-{seed}"), progress, _threads(jobs),
+               [int(c) for c in cluster_seeds], cluster_options, str(out / "cache")))
+             for (system, seed), scene in scenes.items()]
+    done = _in_pool(calls, jobs, say)
+    for (system, seed), (label, _, args) in zip(scenes, calls):
+        analyses[system].extend(Path(p) for p in done[label]["analyses"])
         record["systems"].setdefault(system, []).append(
-            {"seed": int(seed), "run": str(run_dir), "quiescent_frame": q,
-             "analyses": [str(p) for p in analyses[system][-len(cluster_seeds):]]})
+            {"seed": int(seed), "run": args[2], "quiescent_frame": done[label]["quiescent_frame"],
+             "analyses": done[label]["analyses"]})
     table = findings({s: [str(p) for p in ps] for s, ps in analyses.items()})
     from ._atomic import write_table, write_text
 

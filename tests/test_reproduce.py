@@ -76,7 +76,7 @@ def test_parallel_simulations_equal_serial_ones(tmp_path):
     runs2 = [(lab, sc, tmp_path / f"b-{lab[-1]}") for lab, sc, _ in runs]
     msgs = []
     parallel = _simulate_all(runs2, "embedded", False, 2, msgs.append)
-    assert any("2 at a time" in m for m in msgs)
+    assert sorted(m.split(" done")[0] for m in msgs) == ["reproduce: bimodal 1", "reproduce: bimodal 2"]
     for lab in serial:
         with gsd.hoomd.open(serial[lab]) as a, gsd.hoomd.open(parallel[lab]) as b:
             assert len(a) == len(b) > 1

@@ -193,10 +193,13 @@ def reproduce(out, *, scale: str = "reduced", systems=("small", "bimodal", "larg
     scene_overrides : dict, optional
         ``Scene.replace`` changes applied to every scene (e.g. ``{"system.L": 14.0}`` for a tiny test run).
     jobs : int, optional
-        Simulations run at the same time, each in its own process (default: as many as there are cores, at most
-        one per simulation). The reduced scenes are below the embedded engine's two-thread threshold, so on
-        2 cores two runs side by side take about the time of one. Results do not depend on it (every run is
-        seeded and the engine is deterministic for any thread count).
+        Runs at the same time, each in its own spawned process with cpu_count // jobs threads (default: as many as
+        there are cores, at most one per run). A worker simulates one (system, seed) and then analyses it, so the
+        analyses of a finished run overlap the simulations still running. On 2 cores two one-thread runs side by
+        side beat one two-thread run (a second thread gains the embedded engine 1.4-1.5x on these sizes,
+        docs/performance.md). Results do not depend on it (every run is seeded, the engine is deterministic for
+        any thread count, and each analysis is seeded). From a script, call it under
+        ``if __name__ == "__main__":`` (spawned workers import the script again).
     progress : bool
         Progress bars of the simulations and analyses.
     say : callable

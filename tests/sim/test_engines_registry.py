@@ -51,3 +51,12 @@ def test_cli_engine_flags_are_engine_options():
     assert {"np", "drop_lubrication"} <= set(get_engine("lammps").options)
     assert "device" in get_engine("hoomd").options
     assert get_engine("embedded").options == ()
+
+
+@pytest.mark.parametrize("engine", ["lammps", "hoomd"])
+def test_unknown_engine_option_is_one_clear_error(engine, tmp_path):
+    """A misspelt option is named with the ones the engine takes, before anything runs (was a TypeError)."""
+    with pytest.raises(InvalidInputError, match=r"Unknown engine_options \['nprocs'\] for the .* engine"):
+        gs.run({"name": "x", "system": {"L": 14.0}}, engine=engine, out=tmp_path / "x",
+               engine_options={"nprocs": 2})
+    assert not (tmp_path / "x").exists()

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from ..._validation import check_choice
-from ...errors import MissingDependencyError
+from ...errors import InvalidInputError, MissingDependencyError
 from ..protocol import build_system, initial_state, stages
 from ..rundir import SimulationResult, check_fresh_out, default_out, gsd_frame, log_entries, result
 from ..scene import Scene, load_scene
@@ -80,6 +80,11 @@ class Engine(ABC):
     def run(self, scene, *, out=None, resume: bool = False, progress: bool = False, **options) -> SimulationResult:
         """Run ``scene`` into ``out`` (default ``runs/<name>-<run_id>``); see :func:`gelnet.sim.run`."""
         scene = load_scene(scene)
+        unknown = sorted(set(options) - set(self.options))
+        if unknown and self.options:
+            raise InvalidInputError(
+                f"Unknown engine_options {unknown} for the {self.name} engine of gelnet.sim.run; it takes "
+                f"{', '.join(self.options)} (docs/sim.md).")
         setup = self.prepare(scene, **options)
         out = default_out(scene) if out is None else Path(out)
         out.mkdir(parents=True, exist_ok=True)

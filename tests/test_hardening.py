@@ -444,3 +444,23 @@ def test_interrupted_simulate_exits_130_and_resumes(tmp_path, monkeypatch, capsy
     assert main(["simulate", "--scene", str(tiny_scene_file), "--out", str(out), "--quiet", "--resume"]) == 0
     got, want = _positions(out / "trajectory.gsd"), _positions(clean / "trajectory.gsd")
     assert len(got) == len(want) and all(np.array_equal(a, b) for a, b in zip(got, want))
+
+
+@pytest.mark.parametrize("engine", ["lammps", "hoomd"])
+def test_interrupted_simulate_names_each_engines_checkpoint(tmp_path, monkeypatch, capsys, tiny_scene_file, engine):
+    """The Ctrl-C line looks for the checkpoint file of the engine that ran (restart.gsd, lammps-checkpoint.json)."""
+    from gelnet.sim.engines import get_engine
+
+    cls = type(get_engine(engine))
+    out = tmp_path / "run"
+
+    def run(self, scene, *, out=None, **kw):
+        Path(out).mkdir(parents=True)
+        (Path(out) / self.checkpoint).write_text("x")
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cls, "run", run)
+    capsys.readouterr()
+    rc = main(["simulate", "--scene", str(tiny_scene_file), "--engine", engine, "--out", str(out), "--quiet"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 130 and len(err) == 1 and "checkpoint" in err[0] and "--resume" in err[0], err

@@ -9,7 +9,6 @@ from pathlib import Path
 from ..errors import GelnetError, is_interrupt
 from .engines import ENGINES, get_engine
 from .engines.base import run
-from .engines.embedded import CHECKPOINT
 from .rundir import default_out
 from .scene import Scene, list_scenes, load_scene
 
@@ -80,7 +79,7 @@ def main_simulate(argv: list[str] | None = None) -> int:
             if not _interrupted(exc):
                 raise
             out = default_out(scene) if args.out is None else args.out
-            has_ck = (Path(out) / CHECKPOINT).is_file()
+            has_ck = (Path(out) / get_engine(engine).checkpoint).is_file()
             again = list(sys.argv[2:] if argv is None else argv)
             if args.out is None:
                 again += ["--out", str(out)]

@@ -65,6 +65,8 @@ class Engine(ABC):
     options: tuple = ()
     #: the reason :meth:`available` gives when :meth:`require` fails
     missing: str = ""
+    #: the file in the run directory that a resume continues from (the CLI's Ctrl-C message checks it)
+    checkpoint: str = ""
 
     def require(self) -> None:
         """Import what the engine needs, or raise MissingDependencyError saying how to install it."""

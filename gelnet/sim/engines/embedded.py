@@ -320,6 +320,7 @@ class EmbeddedEngine(Engine):
     """gelnet's own engine (numba; no optional package)."""
 
     name = "embedded"
+    checkpoint = CHECKPOINT
 
     def prepare(self, scene: Scene, **options):
         if options:

@@ -470,6 +470,7 @@ class HoomdEngine(Engine):
     """The HOOMD-blue engine (conda-forge, or the authors' build with ``DPDMorse``)."""
 
     name = "hoomd"
+    checkpoint = RESTART
     options = ("device", "backend")
     missing = f"HOOMD-blue is missing. {INSTALL_HINT}"
 

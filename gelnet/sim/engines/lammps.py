@@ -570,6 +570,7 @@ class LammpsEngine(Engine):
     """The LAMMPS engine (the ``lammps`` wheel; ``np > 1`` through MPI)."""
 
     name = "lammps"
+    checkpoint = LAMMPS_CHECKPOINT
     options = ("np", "drop_lubrication", "neighbor", "timeout")
     missing = "the 'lammps' package is not installed (pip install 'lammps[mpi]')"
 

@@ -60,3 +60,20 @@ def test_unknown_engine_option_is_one_clear_error(engine, tmp_path):
         gs.run({"name": "x", "system": {"L": 14.0}}, engine=engine, out=tmp_path / "x",
                engine_options={"nprocs": 2})
     assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_resume_refuses_another_scenes_run_on_every_engine(engine, tmp_path):
+    """Resuming a directory that holds another scene's run is refused before its checkpoint is read (HOOMD did not
+    check: it would have continued seed 1's restart.gsd under seed 2's scene)."""
+    eng = get_engine(engine)
+    if not eng.available()[0]:
+        pytest.skip(eng.available()[1])
+    a = gs.Scene.from_dict({"name": "x", "system": {"L": 14.0}, "protocol": {"seed": 1}})
+    b = a.replace(**{"protocol.seed": 2})
+    out = tmp_path / "run"
+    out.mkdir()
+    a.write(out / "scene.toml")
+    (out / eng.checkpoint).write_text("not read")
+    with pytest.raises(gs.SimulationError, match=f"holds run {a.run_id}.*this scene is run {b.run_id}"):
+        gs.run(b, engine=engine, out=out, resume=True)

@@ -27,7 +27,7 @@ import numpy as np
 from ..._validation import check_choice
 from ...errors import InvalidInputError, MissingDependencyError
 from ..protocol import build_system, initial_state, stages
-from ..rundir import SimulationResult, check_fresh_out, default_out, gsd_frame, log_entries, result
+from ..rundir import SimulationResult, check_fresh_out, check_same_run, default_out, gsd_frame, log_entries, result
 from ..scene import Scene, load_scene
 from . import ENGINES, get_engine
 
@@ -109,9 +109,11 @@ class Engine(ABC):
 def begin(out: Path, scene: Scene, resume: bool, checkpoint: Path, *markers: Path) -> bool:
     """Whether the run resumes from ``checkpoint``; refuses a fresh start in a directory holding a run.
 
-    With ``resume`` and no checkpoint yet (killed during placement) the run starts afresh.
+    With ``resume`` and no checkpoint yet (killed during placement) the run starts afresh. A resume refuses a
+    directory that holds another scene's run (its scene.toml has another run id), for every engine.
     """
     if resume and checkpoint.exists():
+        check_same_run(out, scene)
         return True
     if not resume:
         check_fresh_out(out, scene, checkpoint, *markers)

@@ -20,7 +20,7 @@ from ...errors import GelnetWarning, InvalidInputError
 from ...lib import numba_threads
 from .._kernels_meta import P_KT
 from ..protocol import Stage, build_system, contact_stability, pair_table
-from ..rundir import SCENE_FILE, SimulationError, check_same_run, open_gsd, truncate_gsd, write_status
+from ..rundir import SCENE_FILE, SimulationError, open_gsd, truncate_gsd, write_status
 from ..scene import Scene
 from .base import Engine, RunState, _Killed, begin
 
@@ -341,7 +341,6 @@ class EmbeddedEngine(Engine):
         r = EmbeddedRun(scene, out, progress=progress)
         resumed = begin(out, scene, resume, out / CHECKPOINT)
         if resumed:
-            check_same_run(out, scene)
             r.restore()
             entered = r.step > sum(s.n_steps for s in r.stages[: r.stage_index])
             r.gsd = open_gsd(out / scene.output.gsd, "a")

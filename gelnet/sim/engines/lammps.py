@@ -31,7 +31,7 @@ from ...box import Box
 from ...errors import GelnetWarning, InvalidInputError, MissingDependencyError
 from ..protocol import Stage, build_system, contact_stability, stages
 from ..rundir import (
-    SCENE_FILE, STATUS_FILE, SimulationError, SimulationResult, check_fresh_out, check_same_run, open_gsd, truncate_gsd,
+    SCENE_FILE, STATUS_FILE, SimulationError, SimulationResult, check_fresh_out, open_gsd, truncate_gsd,
     write_status, write_text_atomic,
 )
 from ..scene import Scene, load_scene
@@ -482,7 +482,6 @@ def _status(out: Path, scene: Scene, status: str, step: int, *, np_: int, wall=N
 def _open_run(r: LammpsRun, scene: Scene, out: Path, resume: bool) -> tuple[bool, bool]:
     """Start LAMMPS fresh or from the last restart; returns (resumed, entered: resumed inside a stage)."""
     if begin(out, scene, resume, out / LAMMPS_CHECKPOINT):
-        check_same_run(out, scene)
         r.open()
         restart = r.restore()
         r.start_from_restart(restart)

@@ -9,7 +9,7 @@ several runs give side-by-side comparisons. matplotlib is used through its objec
 (``matplotlib.figure.Figure``, Agg canvas): no pyplot state, no display needed.
 """
 
-from ._findings import FINDINGS, Finding, finding_values, findings
+from ._findings import FINDINGS, Finding, finding_values, findings, is_bimodal
 from ._figures import (
     Figure,
     ReportResult,
@@ -29,6 +29,7 @@ __all__ = [
     "FINDINGS",
     "Finding",
     "finding_values",
+    "is_bimodal",
     "findings",
     "Figure",
     "ReportResult",

@@ -16,7 +16,7 @@ from typing import Callable
 
 import numpy as np
 
-__all__ = ["Finding", "FINDINGS", "findings", "finding_values"]
+__all__ = ["Finding", "FINDINGS", "findings", "finding_values", "is_bimodal"]
 
 
 @dataclass(frozen=True)
@@ -40,6 +40,10 @@ class Finding:
         shown for comparison without a verdict.
     rule : str
         The check in words (shown in the table).
+    scope : {"all", "bimodal"}
+        The systems the paper states it for: "bimodal" for Figs. 1b–c, 2, 3 and 4 (the schematic, composition,
+        modulus and yielding figures show the bimodal gel only), "all" for Fig. 1e–f. On a monomodal system a
+        "bimodal" row is measured and shown with the verdict "bimodal only" (the paper has no value to compare).
     """
 
     key: str
@@ -49,6 +53,7 @@ class Finding:
     measure: Callable
     check: Callable | None
     rule: str
+    scope: str = "all"
 
 
 # ------------------------------------------------------------------------------ measures
@@ -90,12 +95,24 @@ def _large_share(cls):
     def f(run):
         t = _bonds(run)
         kinds = t["kind"].astype(str).to_numpy()
-        if not np.isin(kinds, ["SL", "LL"]).any():
-            return np.nan  # monomodal (or not named by size class): no large particles
+        if not _bimodal_kinds(kinds):
+            return np.nan  # monomodal (or not named by size class): no share of large particles to speak of
         m = _mask(t, cls)
         return float(np.isin(kinds[m], ["SL", "LL"]).mean()) if m.any() else np.nan
 
     return f
+
+
+def _bimodal_kinds(kinds) -> bool:
+    """Whether bond kinds (SS/SL/LL) show two particle sizes: an SL bond, or both SS and LL bonds."""
+    kinds = np.asarray(kinds).astype(str)
+    return bool(np.isin("SL", kinds) or (np.isin("SS", kinds) and np.isin("LL", kinds)))
+
+
+def is_bimodal(run) -> bool:
+    """Whether an analysis is of a two-size system (its bond table's SS/SL/LL kinds)."""
+    t = _bonds(run)
+    return t is not None and "kind" in t and _bimodal_kinds(t["kind"].to_numpy())
 
 
 def _ebc_auc(cls):
@@ -230,12 +247,12 @@ def _between(lo, hi):
     return lambda x: lo <= x <= hi
 
 
-#: The paper's statements, in the order of the paper.
+#: The paper's statements, in the order of the paper (``scope``: the systems the paper states each for).
 FINDINGS: tuple[Finding, ...] = (
     Finding("tetrahedra_fraction", "bonds in rigid tetrahedra make up roughly 60 % of all bonds", "Fig. 1b caption",
-            "≈ 0.60", _frac("tetrahedra", "all"), _between(0.5, 0.7), "0.5–0.7"),
+            "≈ 0.60", _frac("tetrahedra", "all"), _between(0.5, 0.7), "0.5–0.7", scope="bimodal"),
     Finding("bridge_fraction", "inter-cluster bridges make up roughly 10 % of all bonds", "Fig. 1c caption",
-            "≈ 0.10", _frac("bridges", "all"), _between(0.05, 0.15), "0.05–0.15"),
+            "≈ 0.10", _frac("bridges", "all"), _between(0.05, 0.15), "0.05–0.15", scope="bimodal"),
     Finding("tetrahedra_in_high_ebc", "roughly 40 % of tetrahedra participate in high EBC bonds", "Fig. 1e, text",
             "≈ 0.40", _frac("high_ebc", "tetrahedra"), _between(0.3, 0.5), "0.3–0.5"),
     Finding("high_ebc_in_tetrahedra", "tetrahedral bonds make up less than 10 % of the highest EBC bonds",
@@ -250,9 +267,9 @@ FINDINGS: tuple[Finding, ...] = (
             "> 0.5", _ebc_auc("MB"), lambda x: x > 0.5, "> 0.5"),
     Finding("bridges_in_high_ebc", "bridges and high EBC bonds: each class includes roughly 35 % of the other "
             "(bridges that are high EBC)", "Fig. 2, text", "≈ 0.35", _frac("high_ebc", "bridges"),
-            _between(0.25, 0.45), "0.25–0.45"),
+            _between(0.25, 0.45), "0.25–0.45", scope="bimodal"),
     Finding("high_ebc_in_bridges", "… (high EBC bonds that are bridges)", "Fig. 2, text", "≈ 0.35",
-            _frac("bridges", "high_ebc"), _between(0.25, 0.45), "0.25–0.45"),
+            _frac("bridges", "high_ebc"), _between(0.25, 0.45), "0.25–0.45", scope="bimodal"),
     Finding("louvain_bridge_fraction", "control (not in the paper): bridge fraction of a Louvain partition with the "
             "GMM partition's k", "—", "—", _louvain_control("fraction"), None, "compare with bridge_fraction"),
     Finding("louvain_bridges_in_high_ebc", "control: Louvain bridges (same k) that are high EBC", "—", "—",
@@ -260,42 +277,47 @@ FINDINGS: tuple[Finding, ...] = (
     Finding("louvain_high_ebc_in_bridges", "control: high EBC bonds that are Louvain bridges (same k)", "—", "—",
             _louvain_control("high_ebc_in_bridges"), None, "compare with high_ebc_in_bridges"),
     Finding("large_share_all", "bonds that include large particles make up less than 20 % of the network", "Fig. 2a",
-            "< 0.20", _large_share("all"), lambda x: x < 0.2, "< 0.20"),
+            "< 0.20", _large_share("all"), lambda x: x < 0.2, "< 0.20", scope="bimodal"),
     Finding("large_share_high_ebc", "… but roughly 80 % of the high EBC contacts", "Fig. 2d", "≈ 0.80",
-            _large_share("high_ebc"), _between(0.7, 0.9), "0.7–0.9"),
+            _large_share("high_ebc"), _between(0.7, 0.9), "0.7–0.9", scope="bimodal"),
     Finding("large_share_bridges", "… and roughly 80 % of the bridge contacts", "Fig. 2b", "≈ 0.80",
-            _large_share("bridges"), _between(0.7, 0.9), "0.7–0.9"),
+            _large_share("bridges"), _between(0.7, 0.9), "0.7–0.9", scope="bimodal"),
     Finding("large_share_tetrahedra", "tetrahedral structures follow the bulk composition (large-particle share)",
-            "Fig. 2c", "≈ bulk", _large_share("tetrahedra"), None, "compare with large_share_all"),
+            "Fig. 2c", "≈ bulk", _large_share("tetrahedra"), None, "compare with large_share_all", scope="bimodal"),
     Finding("GA_sb_over_tet", "SB contacts contribute roughly twice as much to G_A per bond as tetrahedra", "Fig. 3",
-            "≈ 2", _modulus_ratio("SB", "G_A"), _between(1.5, 3.0), "1.5–3"),
+            "≈ 2", _modulus_ratio("SB", "G_A"), _between(1.5, 3.0), "1.5–3", scope="bimodal"),
     Finding("GNA_sb_over_tet", "… and to G_NA", "Fig. 3", "≈ 2", _modulus_ratio("SB", "G_NA"), _between(1.5, 3.0),
-            "1.5–3"),
+            "1.5–3", scope="bimodal"),
     Finding("GA_mb_over_tet", "bridges (MB) contribute more per bond than tetrahedra (G_A)", "Fig. 3", "> 1",
-            _modulus_ratio("MB", "G_A"), lambda x: x > 1.0, "> 1"),
+            _modulus_ratio("MB", "G_A"), lambda x: x > 1.0, "> 1", scope="bimodal"),
     Finding("GA_high_ebc_over_tet", "high EBC bonds contribute at similar rates to bridges (G_A per bond / tetrahedra)",
-            "Fig. 3", "≈ 2", _modulus_ratio("high_ebc", "G_A"), _between(1.5, 3.0), "1.5–3"),
+            "Fig. 3", "≈ 2", _modulus_ratio("high_ebc", "G_A"), _between(1.5, 3.0), "1.5–3", scope="bimodal"),
     Finding("GA_sb_over_tet_SS", "control (not in the paper): the SB / tetrahedra G_A ratio among SS bonds only "
             "(the stiffness hierarchy removed)", "—", "—", _modulus_ratio("SB", "G_A", kind="SS"), None,
             "≈ 1 if the class ratio comes from the SS/SL/LL mix"),
     Finding("broken_bridges", "roughly 60–70 % of bridges break over the simulation", "Fig. 4a", "0.60–0.70",
-            _final_broken(("SB", "MB")), _between(0.5, 0.8), "0.5–0.8"),
+            _final_broken(("SB", "MB")), _between(0.5, 0.8), "0.5–0.8", scope="bimodal"),
     Finding("broken_high_ebc", "roughly 60–70 % of high EBC bonds break", "Fig. 4a", "0.60–0.70",
-            _final_broken(("high_ebc",)), _between(0.5, 0.8), "0.5–0.8"),
+            _final_broken(("high_ebc",)), _between(0.5, 0.8), "0.5–0.8", scope="bimodal"),
     Finding("broken_other", "compared with roughly 40 % of other bonds", "Fig. 4a", "≈ 0.40",
-            _final_broken(("other",)), _between(0.3, 0.5), "0.3–0.5"),
+            _final_broken(("other",)), _between(0.3, 0.5), "0.3–0.5", scope="bimodal"),
     Finding("broken_before_overshoot", "bonds begin breaking slightly before the stress overshoot (fraction of all "
             "bonds broken at the overshoot)", "Fig. 4a", "> 0, small", _broken_at_overshoot,
-            _between(0.005, 0.5), "0.005–0.5"),
+            _between(0.005, 0.5), "0.005–0.5", scope="bimodal"),
     Finding("d2min_sb_over_other", "bridges see roughly 2–3× larger non-affine deformation (D²min, SB particles / "
-            "other)", "Fig. 4b", "2–3", _d2min_ratio("SB"), _between(1.5, 4.0), "1.5–4"),
+            "other)", "Fig. 4b", "2–3", _d2min_ratio("SB"), _between(1.5, 4.0), "1.5–4", scope="bimodal"),
     Finding("d2min_high_ebc_over_other", "high EBC bonds see roughly 2–3× larger D²min than other particles",
-            "Fig. 4b", "2–3", _d2min_ratio("high_ebc"), _between(1.5, 4.0), "1.5–4"),
+            "Fig. 4b", "2–3", _d2min_ratio("high_ebc"), _between(1.5, 4.0), "1.5–4", scope="bimodal"),
 )
 
 
 def finding_values(run) -> dict:
     """Every finding's measured value on one analysis (NaN where it lacks the data)."""
+    return _evaluate(run)[0]
+
+
+def _evaluate(run) -> tuple[dict, bool]:
+    """(finding_values, whether the analysis is of a two-size system)."""
     from ._figures import load_run
 
     loaded = load_run(run)
@@ -306,7 +328,7 @@ def finding_values(run) -> dict:
             out[f.key] = float(f.measure(run)) if _bonds(run) is not None else np.nan
         except KeyError:  # a class the analysis did not compute
             out[f.key] = np.nan
-    return out
+    return out, is_bimodal(run)
 
 
 def findings(systems) -> "pandas.DataFrame":
@@ -324,8 +346,10 @@ def findings(systems) -> "pandas.DataFrame":
     pandas.DataFrame
         One row per (system, finding): ``system``, ``key``, ``statement``, ``where``, ``paper``,
         ``mean``, ``std`` (over the analyses; 0 for one), ``min``, ``max``, ``n`` (analyses with a
-        value), ``rule`` and ``verdict`` ("agrees", "differs", "shown" for comparison rows, or "no data" when no
-        analysis has the data).
+        value), ``rule``, ``scope`` (:attr:`Finding.scope`) and ``verdict`` ("agrees", "differs", "shown" for
+        comparison rows, "bimodal only" for a row the paper states for its bimodal gel only, measured here on a
+        monomodal system, or "no data" when no analysis has the data). A system is bimodal when any of its
+        analyses has bonds of two particle sizes (SL bonds, or both SS and LL).
     """
     import pandas as pd
 
@@ -337,7 +361,9 @@ def findings(systems) -> "pandas.DataFrame":
     rows = []
     for label, analyses in systems.items():
         analyses = list(analyses) if isinstance(analyses, (list, tuple)) else [analyses]
-        values = [finding_values(a) for a in analyses]
+        evaluated = [_evaluate(a) for a in analyses]
+        values = [v for v, _ in evaluated]
+        bimodal = any(b for _, b in evaluated)
         for f in FINDINGS:
             v = np.array([d[f.key] for d in values], dtype=float)
             v = v[np.isfinite(v)]
@@ -346,11 +372,13 @@ def findings(systems) -> "pandas.DataFrame":
                 verdict = "no data"
             elif f.check is None:
                 verdict = "shown"
+            elif f.scope == "bimodal" and not bimodal:
+                verdict = "bimodal only"
             else:
                 verdict = "agrees" if f.check(mean) else "differs"
             rows.append({"system": str(label), "key": f.key, "statement": f.statement, "where": f.where,
                          "paper": f.paper, "mean": mean, "std": float(v.std()) if len(v) else float("nan"),
                          "min": float(v.min()) if len(v) else float("nan"),
                          "max": float(v.max()) if len(v) else float("nan"), "n": int(len(v)), "rule": f.rule,
-                         "verdict": verdict})
+                         "scope": f.scope, "verdict": verdict})
     return pd.DataFrame(rows)

@@ -78,7 +78,28 @@ def test_table_mean_spread_and_verdicts(rng):
     # no large particles and no yielding tables: those rows are n/a, not zero
     assert m.loc["large_share_all", "verdict"] == "no data" and m.loc["broken_other", "verdict"] == "no data"
     assert m.loc["large_share_tetrahedra", "verdict"] == "no data"
+    # the paper states Figs. 1b-c, 2, 3, 4 for its bimodal gel only: measured on a monomodal one, no verdict
+    for key in ("tetrahedra_fraction", "bridge_fraction", "GA_sb_over_tet", "high_ebc_in_bridges"):
+        assert m.loc[key, "verdict"] == "bimodal only" and np.isfinite(m.loc[key, "mean"]), key
+    for key in ("sb_in_high_ebc", "ebc_sb_over_other", "tetrahedra_in_high_ebc"):  # Fig. 1e-f: all systems
+        assert m.loc[key, "verdict"] in ("agrees", "differs"), key
+    b = df[df["system"] == "bimodal"].set_index("key")
+    assert set(b.loc[[f.key for f in FINDINGS if f.scope == "bimodal" and f.check], "verdict"]) <= {"agrees", "differs"}
     assert df[(df["system"] == "bimodal") & (df["key"] == "GA_sb_over_tet_SS")]["verdict"].item() == "shown"
+
+
+def test_a_large_monomodal_system_has_no_large_share(rng):
+    """All-LL bonds (the paper's large monomodal gel): the large-particle share is not 1.0 but undefined."""
+    from gelnet.report import is_bimodal
+
+    big = _run(rng, label="large")
+    big.tables["bonds"]["kind"] = "LL"
+    v = finding_values(big)
+    assert not is_bimodal(big) and all(np.isnan(v[k]) for k in v if k.startswith("large_share"))
+    assert is_bimodal(_run(rng))
+    two = _run(rng)
+    two.tables["bonds"]["kind"] = np.where(np.arange(len(two.tables["bonds"])) % 2, "SS", "LL")
+    assert is_bimodal(two)  # SS and LL without SL bonds: still two sizes
 
 
 def test_missing_classes_are_na(rng):

@@ -160,7 +160,8 @@ def test_findings_table_on_the_analysed_demo_gel(report, dirs):
     assert bi.loc["broken_other", "mean"] == pytest.approx(last.loc["other", "fraction_broken"])
     mono = table[table["system"] == "monomodal"].set_index("key")
     assert mono.loc["large_share_all", "verdict"] == "no data"
-    assert set(table["verdict"]) <= {"agrees", "differs", "shown", "no data"}
+    assert set(table["verdict"]) <= {"agrees", "differs", "shown", "no data", "bimodal only"}
+    assert "bimodal only" not in set(bi["verdict"]) and mono.loc["tetrahedra_fraction", "verdict"] == "bimodal only"
 
 
 def test_clusters_figure_shows_the_bic_curve_preset_and_seed_agreement(tmp_path):

@@ -24,8 +24,9 @@ __all__ = ["SYSTEMS", "Reproduction", "reproduce", "estimate_cost"]
 #: System label -> scene name pattern (``scale`` is "reduced" or "full").
 SYSTEMS = {"small": "paper-small-{scale}", "bimodal": "paper-bimodal-{scale}", "large": "paper-large-{scale}"}
 
-#: Measured embedded-engine throughput on this project's 2-core machines (particle-steps/s, implicit solvent;
-#: docs/performance.md), used only for the cost estimate printed before a run starts.
+#: Measured embedded-engine throughput of one one-thread run on this project's 2-core machines, two runs side by
+#: side (particle-steps/s, implicit solvent: 3.7 M for the reduced small and bimodal scenes, 4.7 M for the large one;
+#: docs/reproduction.md), used only for the cost estimate printed before a run starts.
 EMBEDDED_RATE = 4.0e6
 
 
@@ -57,7 +58,7 @@ def _scene(system, scale, seed, overrides):
 
 
 def estimate_cost(scenes) -> dict:
-    """Particles x steps of each scene and the wall time at :data:`EMBEDDED_RATE` (seconds, embedded engine, 2 cores)."""
+    """Particles x steps of each scene and its wall time at :data:`EMBEDDED_RATE` (seconds, embedded engine)."""
     from .sim import stages
 
     out = {}
@@ -67,6 +68,16 @@ def estimate_cost(scenes) -> dict:
         steps = sum(s.n_steps for s in stages(scene))
         out[label] = {"particles": n, "steps": steps, "seconds": n * steps / EMBEDDED_RATE}
     return out
+
+
+def _makespan(seconds, jobs: int) -> float:
+    """Wall time of tasks taken in the given order by ``jobs`` workers, each next task to the first free one
+    (what the process pool does)."""
+    free = [0.0] * max(1, jobs)
+    for t in seconds:
+        k = free.index(min(free))
+        free[k] += t
+    return max(free)
 
 
 def _quiescent_frame(traj, scene) -> int:
@@ -219,18 +230,19 @@ def reproduce(out, *, scale: str = "reduced", systems=("small", "bimodal", "larg
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     scenes = {(s, seed): _scene(s, scale, seed, scene_overrides) for s in systems for seed in sim_seeds}
-    cost = estimate_cost({f"{s} seed {seed}": sc for (s, seed), sc in scenes.items()})
-    total = sum(c["seconds"] for c in cost.values())
-    parts = ", ".join(f"{k}: {v['particles']} particles x {v['steps']} steps" for k, v in cost.items())
-    say(f"reproduce: {len(scenes)} simulations, about {total / 60:.0f} min of embedded-engine time on 2 cores "
-        f"({parts})")
-    analyses: dict[str, list[Path]] = {s: [] for s in systems}
-    record = {"scale": scale, "engine": engine, "cluster_options": cluster_options, "systems": {}}
     import os
 
     if jobs is None:
         jobs = min(len(scenes), os.cpu_count() or 1)
     jobs = min(check_int(jobs, "jobs", "reproduce", low=1), len(scenes))
+    cost = estimate_cost({f"{s} seed {seed}": sc for (s, seed), sc in scenes.items()})
+    total = sum(c["seconds"] for c in cost.values())
+    wall = _makespan([c["seconds"] for c in cost.values()], jobs)
+    parts = ", ".join(f"{k}: {v['particles']} particles x {v['steps']} steps" for k, v in cost.items())
+    say(f"reproduce: {len(scenes)} simulations, about {total / 60:.0f} min of embedded-engine time, about "
+        f"{wall / 60:.0f} min with {jobs} side by side, then the analyses ({parts})")
+    analyses: dict[str, list[Path]] = {s: [] for s in systems}
+    record = {"scale": scale, "engine": engine, "cluster_options": cluster_options, "systems": {}}
     if jobs > 1:
         say(f"reproduce: {len(scenes)} runs (simulation, then its analyses), {jobs} at a time "
             f"(worker processes, {_threads(jobs)} thread(s) each)")

@@ -108,3 +108,23 @@ def test_a_dead_worker_says_what_to_do(tmp_path, monkeypatch):
     runs = [(f"bimodal {s}", _scene("bimodal", "reduced", s, None), tmp_path / f"r-{s}") for s in (1, 2)]
     with pytest.raises(SimulationError, match=r'if __name__ == "__main__":.*--jobs 1'):
         _simulate_all(runs, "embedded", False, 2, lambda m: None)
+
+
+def test_wall_estimate_is_the_pools_schedule():
+    """The printed wall time: tasks in order, each to the first free worker (a direct simulation of the pool)."""
+    import numpy as np
+
+    from gelnet.reproduce import _makespan
+
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        t = rng.random(int(rng.integers(1, 7))) * 100
+        jobs = int(rng.integers(1, 4))
+        events = [0.0] * jobs  # event-driven: the worker that frees first takes the next task
+        for x in t:
+            events.sort()
+            events[0] += x
+        assert _makespan(t, jobs) == pytest.approx(max(events))
+        # never better than a perfect split, never worse than one at a time
+        assert max(t.sum() / jobs, t.max()) - 1e-9 <= _makespan(t, jobs) <= t.sum() + 1e-9
+    assert _makespan([10, 10, 5, 5, 1, 1], 2) == 16

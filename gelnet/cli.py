@@ -358,7 +358,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--sim-seeds", default="1,2", help="comma-separated simulation seeds")
     p.add_argument("--cluster-seeds", default="0,1,2", help="comma-separated clustering seeds")
     p.add_argument("--cluster-preset", default=None, choices=("paper", "fast", "calibrated"),
-                   help="clustering preset of the analyses (default: reproduce's, see gelnet.reproduce)")
+                   help="clustering preset of the analyses (default fast: the paper's resolution, measured "
+                        "against paper = the authors' settings in docs/reproduction.md)")
     p.add_argument("--engine", default="embedded", choices=_EngineNames())
     p.add_argument("--jobs", type=int, default=None,
                    help="simulations run side by side, one process each (default: one per core)")

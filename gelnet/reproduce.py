@@ -198,9 +198,13 @@ def reproduce(out, *, scale: str = "reduced", systems=("small", "bimodal", "larg
     engine : str
         Simulation engine (:func:`gelnet.sim.run`).
     cluster_options : dict, optional
-        Options of :func:`gelnet.topology.clusters` for the analyses. Default ``{"preset": "paper"}``: the
-        paper's findings are checked with the paper's method (the authors' settings), not with gelnet's
-        calibrated default (docs/clusters.md), and the table says which preset made the bridges.
+        Options of :func:`gelnet.topology.clusters` for the analyses. Default ``{"preset": "fast"}``: the
+        paper's method at the paper's resolution (not gelnet's "calibrated" default, which makes fewer, larger
+        clusters, docs/clusters.md) with lighter walks and embedding. Measured against the authors' settings
+        ("paper"): the same k and bridge fraction within 10-15 % (demo gel k 93 vs 84, bridges 0.099 vs 0.094;
+        reduced bimodal gel k 62 vs 55, 0.150 vs 0.135) and the findings' overlap and yielding rows within
+        their seed spread, 4-10x faster (docs/reproduction.md). ``{"preset": "paper"}`` for the authors' own
+        settings. The report says which preset made the bridges.
     scene_overrides : dict, optional
         ``Scene.replace`` changes applied to every scene (e.g. ``{"system.L": 14.0}`` for a tiny test run).
     jobs : int, optional
@@ -223,7 +227,7 @@ def reproduce(out, *, scale: str = "reduced", systems=("small", "bimodal", "larg
     from .report import findings
 
     check_choice(scale, "scale", "reproduce", ("reduced", "full"))
-    cluster_options = {"preset": "paper"} if cluster_options is None else dict(cluster_options)
+    cluster_options = {"preset": "fast"} if cluster_options is None else dict(cluster_options)
     bad = [s for s in systems if s not in SYSTEMS]
     if bad:
         raise InvalidInputError(f"Unknown system {bad[0]!r} for reproduce; known: {', '.join(SYSTEMS)}.")

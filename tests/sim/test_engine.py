@@ -283,3 +283,15 @@ def test_relax_stage_runs_at_the_shear_kappa_before_the_shear(tmp_path):
     strain = np.array([f.log["gelnet/strain"][0] for f in logs])
     assert set(kappa[stage == 2]) == {10.0} and np.all(strain[stage == 2] == 0.0)
     assert strain[-1] == pytest.approx(0.1, abs=1e-3)
+
+
+def test_progress_lines_name_the_scene_and_seed(tmp_path, monkeypatch, capsys):
+    """Runs side by side (gelnet reproduce) interleave their progress lines: each says whose it is."""
+    import types
+
+    clock = iter(range(0, 10**6, 3))  # every call 3 s later: every step passes the 2-s print interval
+    monkeypatch.setattr(base, "time", types.SimpleNamespace(perf_counter=lambda: float(next(clock))))
+    sc = tiny(**{"protocol.seed": 7})
+    gs.run(sc, out=tmp_path / "p", progress=True)
+    lines = [x for x in capsys.readouterr().err.splitlines() if "steps/s" in x]
+    assert lines and all(x.startswith(f"[gelnet simulate {sc.name} seed 7] ") for x in lines)

@@ -198,7 +198,9 @@ class RunState:
         self.last_log_step = self.step
 
     def loop(self, *, entered: bool):
-        return stage_loop(self, entered=entered, label=self.label)
+        # the scene and seed in every progress line: runs side by side (gelnet reproduce) interleave theirs
+        label = f"{self.label} {self.scene.name} seed {self.scene.protocol.seed}"
+        return stage_loop(self, entered=entered, label=label)
 
 
 def stage_loop(r, *, entered: bool, label: str = "gelnet simulate"):

@@ -457,7 +457,8 @@ class _HoomdRun:
                     last_print = now
                     rate = (sim.timestep - step0) / max(now - t0, 1e-9)
                     eta = (total - sim.timestep) / max(rate, 1e-9)
-                    print(f"[gelnet simulate] hoomd {st.name:<11s} step {sim.timestep:>9d}/{total} "
+                    who = f"gelnet simulate hoomd {self.scene.name} seed {self.scene.protocol.seed}"
+                    print(f"[{who}] {st.name:<11s} step {sim.timestep:>9d}/{total} "
                           f"{rate:8.0f} steps/s ETA {int(eta) // 60}:{int(eta) % 60:02d}", file=sys.stderr,
                           flush=True)
             output.write(frame=True, log=True)  # every stage end, as the embedded engine

@@ -260,7 +260,7 @@ def reproduce(out, *, scale: str = "reduced", systems=("small", "bimodal", "larg
         record["systems"].setdefault(system, []).append(
             {"seed": int(seed), "run": args[2], "quiescent_frame": done[label]["quiescent_frame"],
              "analyses": done[label]["analyses"]})
-    table = findings({s: [str(p) for p in ps] for s, ps in analyses.items()})
+    table = findings({s: [str(p) for p in ps] for s, ps in analyses.items()}, cache=out / "cache")
     from ._atomic import write_table, write_text
 
     write_table(table, out / "findings.csv")

@@ -64,6 +64,7 @@ class _View:
     tables: dict
     summary: dict
     cache: dict
+    store: object = None  # a gelnet Cache for results worth keeping between calls (the Louvain control)
 
 def _bonds(run):
     return run.tables.get("bonds")
@@ -213,26 +214,44 @@ def _louvain_at_k(t, k, seed=0):
     return labels
 
 
+def _louvain_bridge_mask(t, k: int, store):
+    """Per bond-table row: whether the bond is a bridge of the Louvain partition with about ``k`` communities.
+
+    The partition takes seconds per gel (≈ 14 Louvain runs to find the resolution) and the reproduction's table
+    has tens of analyses: it is kept in the gelnet cache, keyed by the bond list and k."""
+    from .._cache import Cache, content_digest
+    from ..topology import ContactNetwork, bridges
+
+    i, j = t["i"].to_numpy(), t["j"].to_numpy()
+    key = None
+    if store is not None:
+        key = Cache.key("louvain-control", input=content_digest({"i": i, "j": j}), params={"k": k, "seed": 0})
+        hit = store.get(key)
+        if hit is not None and len(hit["mask"]) == len(t):
+            return hit["mask"].astype(bool)
+    labels = _louvain_at_k(t, k)
+    net = ContactNetwork.from_edges(np.minimum(i, j), np.maximum(i, j), n_particles=len(labels))
+    # from_edges sorts the bonds: map its order back onto the table's rows
+    bond_key = net.i.astype(np.int64) * len(labels) + net.j
+    order = np.argsort(bond_key)
+    rows = order[np.searchsorted(bond_key[order], np.minimum(i, j).astype(np.int64) * len(labels) + np.maximum(i, j))]
+    mask = np.asarray(bridges(net, labels)).astype(str)[rows] != "none"
+    if key is not None:
+        store.put(key, {"mask": mask})
+    return mask
+
+
 def _louvain_control(which):
     """Control (issue 14): bridges of a Louvain partition with the GMM partition's k, and their overlap with high EBC."""
 
     def f(run):
-        from ..topology import ContactNetwork, bridges
-
         t = _bonds(run)
         k = (run.summary.get("clusters") or {}).get("k")
         if k is None or "high_ebc" not in t or "bridge" not in t:
             return np.nan
         cache = run.cache
         if "mask" not in cache:
-            labels = _louvain_at_k(t, int(k))
-            i, j = t["i"].to_numpy(), t["j"].to_numpy()
-            net = ContactNetwork.from_edges(np.minimum(i, j), np.maximum(i, j), n_particles=len(labels))
-            # from_edges sorts the bonds: map its order back onto the table's rows
-            key = net.i.astype(np.int64) * len(labels) + net.j
-            order = np.argsort(key)
-            rows = order[np.searchsorted(key[order], np.minimum(i, j).astype(np.int64) * len(labels) + np.maximum(i, j))]
-            cache["mask"] = np.asarray(bridges(net, labels)).astype(str)[rows] != "none"
+            cache["mask"] = _louvain_bridge_mask(t, int(k), run.store)
         lb, hi = cache["mask"], t["high_ebc"].to_numpy(bool)
         if which == "bridges_in_high_ebc":
             return float(hi[lb].mean()) if lb.any() else np.nan
@@ -311,17 +330,21 @@ FINDINGS: tuple[Finding, ...] = (
 )
 
 
-def finding_values(run) -> dict:
-    """Every finding's measured value on one analysis (NaN where it lacks the data)."""
-    return _evaluate(run)[0]
+def finding_values(run, *, cache=True) -> dict:
+    """Every finding's measured value on one analysis (NaN where it lacks the data); ``cache`` as in
+    :func:`findings`."""
+    from .._cache import resolve_cache
+
+    return _evaluate(run, resolve_cache(cache, "finding_values"))[0]
 
 
-def _evaluate(run) -> tuple[dict, bool]:
+def _evaluate(run, store) -> tuple[dict, bool]:
     """(finding_values, whether the analysis is of a two-size system)."""
     from ._figures import load_run
 
     loaded = load_run(run)
-    run = _View(loaded.tables, loaded.summary, {})  # per-call scratch space shared by the measures (Louvain control)
+    # a per-call scratch space shared by the measures, and the persistent store (the Louvain control)
+    run = _View(loaded.tables, loaded.summary, {}, store)
     out = {}
     for f in FINDINGS:
         try:
@@ -331,7 +354,7 @@ def _evaluate(run) -> tuple[dict, bool]:
     return out, is_bimodal(run)
 
 
-def findings(systems) -> "pandas.DataFrame":
+def findings(systems, *, cache=True) -> "pandas.DataFrame":
     """The findings table: each of the paper's statements beside gelnet's value, per system.
 
     Parameters
@@ -340,6 +363,10 @@ def findings(systems) -> "pandas.DataFrame":
         System label -> its analyses (``gelnet analyze`` output directories, :class:`gelnet.Analysis`
         objects or loaded runs; several seeds give the mean and spread). A plain sequence treats each
         analysis as its own system (labelled by its directory name).
+    cache : bool, path or Cache
+        Where the Louvain control's partitions are kept between calls (True: the gelnet cache directory,
+        ``$GELNET_CACHE_DIR`` or ``~/.cache/gelnet``; False: recomputed each time). They are most of the table's
+        time (≈ 1.5 s per analysis of a 2,000-particle gel).
 
     Returns
     -------
@@ -353,15 +380,17 @@ def findings(systems) -> "pandas.DataFrame":
     """
     import pandas as pd
 
+    from .._cache import resolve_cache
     from ._figures import load_run
 
+    store = resolve_cache(cache, "findings")
     if not hasattr(systems, "items"):
         runs = [load_run(s) for s in systems]
         systems = {r.label: [r] for r in runs}
     rows = []
     for label, analyses in systems.items():
         analyses = list(analyses) if isinstance(analyses, (list, tuple)) else [analyses]
-        evaluated = [_evaluate(a) for a in analyses]
+        evaluated = [_evaluate(a, store) for a in analyses]
         values = [v for v, _ in evaluated]
         bimodal = any(b for _, b in evaluated)
         for f in FINDINGS:

@@ -124,6 +124,23 @@ def test_louvain_control_has_the_gmm_k_and_the_same_bridge_rule():
     assert v["louvain_bridges_in_high_ebc"] == 1.0 and v["louvain_high_ebc_in_bridges"] == 1.0
 
 
+
+def test_louvain_control_is_kept_in_the_cache(rng, tmp_path, monkeypatch):
+    """The Louvain partitions (most of the table's time) come back from the cache: same values, no recomputation."""
+    import gelnet.report._findings as F
+
+    runs = [_run(rng, label="a") for _ in range(2)]
+    for r in runs:
+        r.summary["clusters"] = {"k": 20}
+    cold = findings({"a": runs}, cache=tmp_path / "c")
+    assert any((tmp_path / "c").iterdir())
+    monkeypatch.setattr(F, "_louvain_at_k", lambda *a, **k: pytest.fail("recomputed despite the cache"))
+    warm = findings({"a": runs}, cache=tmp_path / "c")
+    pd.testing.assert_frame_equal(cold, warm)
+    assert np.isfinite(warm.set_index("key").loc["louvain_bridge_fraction", "mean"])
+    with pytest.raises(pytest.fail.Exception):  # cache=False recomputes
+        findings({"a": runs}, cache=False)
+
 # ---------------------------------------------------------------- the shipped sheared trajectory (issue 14)
 SHEARED = Path(__file__).resolve().parents[1] / "data" / "demo_sheared.gsd"
 

@@ -35,9 +35,10 @@ def test_langevin_equipartition(tmp_path, seed):
     big = frames[0].particles.typeid == 1
     ke = np.array([(m[:, None] * f.particles.velocity.astype(float) ** 2).sum(axis=1) / 3 for f in frames])
     kT = 0.1
-    assert ke.mean() == pytest.approx(kT, rel=0.03)
-    assert ke[:, ~big].mean() == pytest.approx(kT, rel=0.03)
-    # 20 large colloids with a momentum relaxation time m/zeta = 8.9: ~4 % statistical error per run
+    # measured over 16 seeds: all +0.37 % +- 0.81 %, small +0.29 % +- 0.84 %, large +1.0 % +- 3.6 % (20 large
+    # colloids with a momentum relaxation time m/zeta = 8.9); the bounds are 5 sigma (seeds change every run)
+    assert ke.mean() == pytest.approx(kT, rel=0.045)
+    assert ke[:, ~big].mean() == pytest.approx(kT, rel=0.045)
     assert ke[:, big].mean() == pytest.approx(kT, rel=0.18)
 
 

@@ -19,7 +19,7 @@ from .scene import Scene
 
 __all__ = ["SimulationError", "SimulationResult", "SCENE_FILE", "STATUS_FILE", "default_out", "write_text_atomic",
            "write_status", "check_same_run", "check_fresh_out", "open_gsd", "truncate_gsd", "truncate_after",
-           "log_entries", "gsd_frame", "result"]
+           "log_entries", "gsd_frame", "result", "finished_run"]
 
 SCENE_FILE = "scene.toml"
 STATUS_FILE = "run.json"
@@ -70,6 +70,27 @@ def result(scene: Scene, out: Path, *, n_particles: int, n_colloids: int, n_step
         scene_file=out / SCENE_FILE, n_particles=n_particles, n_colloids=n_colloids, n_steps=n_steps,
         wall_time=wall, particle_steps_per_second=n_particles * steps_run / max(wall, 1e-12), resumed=resumed,
     )
+
+
+def finished_run(out: Path, scene: Scene, total_steps: int) -> SimulationResult | None:
+    """The result of ``scene``'s run in ``out`` when it is complete (run.json says so for this run id, at
+    ``total_steps``, and the trajectory exists), else None. Read only: resuming a finished run touches no file, so
+    the trajectory's identity (path, size, mtime: the analysis cache key) and the recorded wall time stay."""
+    status, traj = out / STATUS_FILE, out / scene.output.gsd
+    if not status.is_file() or not traj.is_file():
+        return None
+    try:
+        d = json.loads(status.read_text())
+    except (OSError, ValueError):
+        return None
+    if d.get("run_id") != scene.run_id or d.get("status") != "complete" or int(d.get("step", -1)) != total_steps:
+        return None
+    import gsd.hoomd
+
+    with gsd.hoomd.open(str(traj), "r") as t:
+        n = int(t[0].particles.N) if len(t) else 0
+    return result(scene, out, n_particles=n, n_colloids=scene.system.n_colloids, n_steps=total_steps,
+                  wall=float(d.get("wall_time_s", 0.0)), steps_run=0, resumed=True)
 
 
 def default_out(scene: Scene) -> Path:

@@ -296,3 +296,25 @@ def test_progress_lines_name_the_scene_and_seed(tmp_path, monkeypatch, capsys):
     gs.run(sc, out=tmp_path / "p", progress=True)
     lines = [x for x in capsys.readouterr().err.splitlines() if "steps/s" in x]
     assert lines and all(x.startswith(f"[gelnet simulate {sc.name} seed 7] ") for x in lines)
+
+
+def test_resuming_a_finished_run_touches_nothing(tmp_path):
+    """A finished run resumed (gelnet reproduce reruns, ``--resume`` again) returns its result without opening a file
+    for writing: the trajectory keeps its mtime (the analysis cache key) and run.json its wall time."""
+    import json
+    import os
+
+    sc = tiny(**{"protocol.gelate": 0.2})
+    out = tmp_path / "r"
+    first = gs.run(sc, out=out)
+    files = [out / n for n in ("trajectory.gsd", "log.gsd", "run.json", "checkpoint.npz", "scene.toml")]
+    before = {f: (os.stat(f).st_mtime_ns, f.read_bytes()) for f in files}
+    again = gs.run(sc, out=out, resume=True)
+    assert {f: (os.stat(f).st_mtime_ns, f.read_bytes()) for f in files} == before
+    assert again.resumed and again.n_steps == first.n_steps and again.trajectory == first.trajectory
+    assert again.n_particles == first.n_particles and again.n_colloids == first.n_colloids
+    wall = json.loads((out / "run.json").read_text())["wall_time_s"]
+    assert wall > 0 and again.wall_time == pytest.approx(wall)
+    # another scene's run is still refused
+    with pytest.raises(gs.SimulationError, match="holds run"):
+        gs.run(sc.replace(**{"protocol.seed": 99}), out=out, resume=True)

@@ -652,6 +652,9 @@ def test_run_hoomd_resume_from_restart(fake_hoomd, tmp_path):
     snap.configuration.box = [16.0, 16.0, 16.0, 0.0, 0.0, 0.0]
     h.Simulation._restart, h.Simulation._restart_step = snap, 15
     (out / "restart.gsd").write_bytes(b"")  # the fake reads its state from the attributes above
+    from gelnet.sim.rundir import write_status
+
+    write_status(out, sc, "running", 15)  # as a run killed at step 15 leaves it (a finished run is not re-opened)
     h.calls.clear()
     res = gs.run(sc, engine="hoomd", out=out, resume=True)
     assert _names(h.calls, "create_state_from_gsd")[0]["filename"].endswith("restart.gsd")

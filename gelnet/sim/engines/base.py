@@ -27,7 +27,8 @@ import numpy as np
 from ..._validation import check_choice
 from ...errors import InvalidInputError, MissingDependencyError
 from ..protocol import build_system, initial_state, stages
-from ..rundir import SimulationResult, check_fresh_out, check_same_run, default_out, gsd_frame, log_entries, result
+from ..rundir import (SimulationResult, check_fresh_out, check_same_run, default_out, finished_run, gsd_frame,
+                      log_entries, result)
 from ..scene import Scene, load_scene
 from . import ENGINES, get_engine
 
@@ -89,6 +90,10 @@ class Engine(ABC):
                 f"{', '.join(self.options)} (docs/sim.md).")
         setup = self.prepare(scene, **options)
         out = default_out(scene) if out is None else Path(out)
+        if resume:
+            done = finished_run(out, scene, sum(s.n_steps for s in stages(scene)))
+            if done is not None:
+                return done
         out.mkdir(parents=True, exist_ok=True)
         return self.execute(scene, out, setup, resume=resume, progress=progress)
 

@@ -231,11 +231,8 @@ def _louvain_bridge_mask(t, k: int, store):
             return hit["mask"].astype(bool)
     labels = _louvain_at_k(t, k)
     net = ContactNetwork.from_edges(np.minimum(i, j), np.maximum(i, j), n_particles=len(labels))
-    # from_edges sorts the bonds: map its order back onto the table's rows
-    bond_key = net.i.astype(np.int64) * len(labels) + net.j
-    order = np.argsort(bond_key)
-    rows = order[np.searchsorted(bond_key[order], np.minimum(i, j).astype(np.int64) * len(labels) + np.maximum(i, j))]
-    mask = np.asarray(bridges(net, labels)).astype(str)[rows] != "none"
+    # from_edges sorts the bonds: its bond_id maps the table's rows onto them
+    mask = np.asarray(bridges(net, labels)).astype(str)[net.bond_id(i, j)] != "none"
     if key is not None:
         store.put(key, {"mask": mask})
     return mask

@@ -157,6 +157,8 @@ def _cmd_analyze(args) -> int:
         cluster_options["preset"] = args.cluster_preset
     if args.cluster_seeds is not None:
         cluster_options["n_seeds"] = args.cluster_seeds
+        if args.cluster_seeds > 1 and args.jobs is not None:
+            cluster_options.setdefault("n_jobs", args.jobs)
     if args.cluster_method:
         cluster_options["method"] = args.cluster_method
     cluster_options = cluster_options or None
@@ -330,7 +332,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--no-cache", action="store_true", help="do not read or write the cache")
     p.add_argument("--backend", default="serial", choices=("serial", "processes", "dask"),
                    help="frame backend of the yielding analyses")
-    p.add_argument("--jobs", type=int, default=None, help="worker processes for --backend processes")
+    p.add_argument("--jobs", type=int, default=None,
+                   help="worker processes for --backend processes, and for the seeds of --cluster-seeds (same result)")
 
     p = sub.add_parser("report", help="figures (PNG) and an HTML page from one or more analysis directories")
     p.add_argument("dirs", nargs="+", help="directories written by gelnet analyze (several: side-by-side comparison)")

@@ -243,7 +243,9 @@ class ClustersStage(Stage):
     def cache_key(self, ctx, opts):
         if not _int_seed(ctx.seed):
             return None
-        return ctx.digest, {"delta": ctx.delta, "seed": int(ctx.seed), "options": opts, "version": 2}
+        # n_jobs runs the seeds in parallel with the serial result (tested): not part of the key
+        key_opts = {k: v for k, v in opts.items() if k != "n_jobs"}
+        return ctx.digest, {"delta": ctx.delta, "seed": int(ctx.seed), "options": key_opts, "version": 2}
 
     def valid(self, a, ctx, opts):
         return (a["labels"].shape == (ctx.network.n_particles,)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -685,6 +686,7 @@ def clusters(
     merge: bool | None = None,
     merge_resolution: float = MERGE_RESOLUTION,
     n_seeds: int = 1,
+    n_jobs: int | None = 1,
     method: str = "gmm",
     resolution: float = 1.0,
     workers: int = 1,
@@ -764,7 +766,13 @@ def clusters(
         the one-seed run's) and return the **consensus**: the seed's partition with the
         largest mean ARI to the others (a medoid, so it is itself a validated
         partition), with ``agreement`` per particle, ``bridge_agreement`` per bond and
-        ``seed_ari`` (see :class:`Clusters`). Costs ``n_seeds`` times one run.
+        ``seed_ari`` (see :class:`Clusters`). Costs ``n_seeds`` times one run, divided
+        by ``n_jobs``.
+    n_jobs : int, default 1
+        Run the seeds of ``n_seeds`` in this many worker processes at once (None: one
+        per core, at most ``n_seeds``). Each seed's run is single-threaded and seeded, so
+        the result is identical to ``n_jobs=1`` (tested); a worker costs about 2 s to
+        start (imports). With ``n_seeds=1`` it changes nothing.
     method : {"gmm", "leiden", "louvain"}, default "gmm"
         "gmm": the paper's node2vec -> UMAP -> Gaussian mixtures. "leiden" / "louvain":
         an independent cross-check, communities of maximum modularity of the contact
@@ -827,6 +835,7 @@ def clusters(
     check_choice(method, "method", func, METHODS)
     resolution = check_float(resolution, "resolution", func, low=0.0, low_inclusive=False)
     n_seeds = check_int(n_seeds, "n_seeds", func, low=1)
+    n_jobs = check_int((os.cpu_count() or 1) if n_jobs is None else n_jobs, "n_jobs", func, low=1)
     rng = check_rng(seed, func)
     run_seeds = [dict(zip(("embedding", "umap", "gmm"), (int(x) for x in rng.integers(0, 2**31 - 1, size=3))))
                  for _ in range(n_seeds)]
@@ -862,13 +871,15 @@ def clusters(
         from tqdm.auto import tqdm
 
         bar = tqdm(total=(4 if method == "gmm" else 2) * n_seeds, desc="clusters", unit="stage")
-    runs = []
-    for r, seeds in enumerate(run_seeds):
-        if method == "gmm":
-            runs.append(_gmm_run(network, nodes, settings, seeds, p, q, umap_dims, k_search, k_max, workers, validate,
-                                 keep_embedding and r == 0, bar))
-        else:
-            runs.append(_community_run(network, nodes, method, resolution, seeds, validate, bar))
+    if method == "gmm":
+        jobs = [("gmm", network, nodes, (settings, seeds, p, q, umap_dims, k_search, k_max, workers, validate,
+                                         keep_embedding and r == 0)) for r, seeds in enumerate(run_seeds)]
+    else:
+        jobs = [("community", network, nodes, (method, resolution, seeds, validate)) for seeds in run_seeds]
+    if n_jobs > 1 and n_seeds > 1:
+        runs = _parallel_runs(jobs, min(n_jobs, n_seeds), bar, 4 if method == "gmm" else 2)
+    else:
+        runs = [_run_seed(job, bar) for job in jobs]
     if bar is not None:
         bar.close()
     best, agreement, bridge_agreement, seed_ari = _consensus(network, nodes, [rn["labels"] for rn in runs])
@@ -887,6 +898,35 @@ def clusters(
     return Clusters(labels, k, int(run["k_bic"]), run["table"], run["bic_refit"], nodes, embedding, run["report"],
                     params, timings, tuple(notes), agreement=agreement, bridge_agreement=bridge_agreement,
                     seed_ari=seed_ari, runs=np.stack([rn["labels"] for rn in runs]) if n_seeds > 1 else None)
+
+
+def _run_seed(job, bar=None):
+    """One seed's run of :func:`clusters` (module level, so that worker processes can run it)."""
+    kind, network, nodes, rest = job
+    if kind == "gmm":
+        return _gmm_run(network, nodes, *rest, bar)
+    return _community_run(network, nodes, *rest, bar)
+
+
+def _parallel_runs(jobs, n_jobs, bar, stages):
+    """The seed runs of ``clusters(n_seeds=..., n_jobs=...)`` in ``n_jobs`` worker processes, in seed order.
+
+    Workers start from the fork server (spawn where there is none; never fork: numba's and BLAS's threads) with one
+    numba/BLAS thread each; each run is seeded and single-threaded, so the runs are those of the serial loop.
+    """
+    from concurrent.futures import ProcessPoolExecutor
+
+    from ..analysis._backends import _init_worker, _mp_context
+
+    with ProcessPoolExecutor(max_workers=n_jobs, mp_context=_mp_context("forkserver"), initializer=_init_worker,
+                             initargs=(1,)) as ex:
+        futures = [ex.submit(_run_seed, job) for job in jobs]
+        runs = []
+        for f in futures:
+            runs.append(f.result())
+            if bar is not None:
+                bar.update(stages)
+    return runs
 
 
 def _validated_settings(preset, merge_resolution, **overrides) -> dict:

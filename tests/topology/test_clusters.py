@@ -9,6 +9,7 @@ from sklearn.metrics import adjusted_rand_score
 
 import gelnet
 from gelnet.topology import ContactNetwork, bridge_table, clusters, gaussian_mixture_bic, validate_clusters
+from gelnet.errors import InvalidInputError
 from gelnet.topology._clusters import search_k
 
 # ----------------------------------------------------------------------------- helpers
@@ -429,6 +430,21 @@ def test_consensus_of_several_seeds(rng, seed):
     t = bond_table(net, classes=("bridges",), labels=res)
     np.testing.assert_allclose(t["bridge_confidence"], res.bridge_agreement)
     assert bond_table(net, classes=("bridges",), labels=res.labels)["bridge_confidence"].isna().all()
+
+
+def test_seeds_in_worker_processes_give_the_serial_result(rng, seed):
+    net, _ = planted_network(rng, [40, 50], [(0, 1, 1)], z=20.0)
+    opts = dict(_CHEAP, walks_per_node=4, walk_length=20, umap_epochs=30)
+    serial = clusters(net, seed=seed, n_seeds=3, **opts)
+    par = clusters(net, seed=seed, n_seeds=3, n_jobs=2, **opts)
+    np.testing.assert_array_equal(par.runs, serial.runs)
+    np.testing.assert_array_equal(par.labels, serial.labels)
+    np.testing.assert_array_equal(par.seed_ari, serial.seed_ari)
+    assert par.params["all_seeds"] == serial.params["all_seeds"]
+    lei = clusters(net, seed=seed, n_seeds=2, n_jobs=2, method="leiden")
+    np.testing.assert_array_equal(lei.runs, clusters(net, seed=seed, n_seeds=2, method="leiden").runs)
+    with pytest.raises(InvalidInputError, match="n_jobs"):
+        clusters(net, seed=seed, n_seeds=2, n_jobs=0)
 
 
 @pytest.mark.parametrize("method", ["leiden", "louvain"])

@@ -275,3 +275,32 @@ def test_age_in_units_of_the_percolation_time(tmp_path):
     young = gelnet.analyze(frames, frame=1, classes=("tetrahedra",), mechanics=False, cache=False, delta=0.01)
     assert young.age is None and any("does not percolate" in n for n in young.notes)
     assert gelnet.analyze(frames[2], classes=("tetrahedra",), mechanics=False, cache=False, delta=0.01).age is None
+
+
+def test_age_of_a_trajectory_file_is_cached(tmp_path, monkeypatch):
+    from helpers import lattice
+
+    import gelnet.topology
+
+    sc = lattice(3)
+    scattered = sc.replace(positions=sc.positions * 1.5 % 10 - 5)
+    frames = [f.replace(time=10.0 * k + 5.0) for k, f in enumerate([scattered, scattered, sc, sc, sc])]
+    path = tmp_path / "gel.gsd"
+    gelnet.io.write_gsd(path, frames)
+    opts = dict(classes=("tetrahedra",), mechanics=False, cache=tmp_path / "cache", delta=0.01)
+    first = gelnet.analyze(path, **opts)
+    young = gelnet.analyze(path, frame=1, **opts)
+    assert first.age["age_over_percolation"] == 2.0 and young.age is None
+
+    def fail(*a, **k):
+        raise AssertionError("percolation_time recomputed")
+
+    monkeypatch.setattr(gelnet.topology, "percolation_time", fail)
+    again = gelnet.analyze(path, **opts)
+    assert again.age == first.age
+    young2 = gelnet.analyze(path, frame=1, **opts)
+    assert young2.age is None and any("does not percolate" in n for n in young2.notes)
+    # a changed trajectory file is a new key: computed again (and fails here)
+    gelnet.io.write_gsd(path, frames[:4])
+    with pytest.raises(AssertionError, match="recomputed"):
+        gelnet.analyze(path, frame=3, **opts)

@@ -67,9 +67,29 @@ class ReadStage(Stage):
     def run(self, ctx):
         k = ctx.index
         ctx.frame = ctx.src[k] if ctx.src is not None else ctx.frames[k]
-        ctx.results["age"] = (_gel_age(ctx.source, ctx.src, k, ctx.delta, ctx.notes)
-                              if ctx.src is not None and k > 0 else None)
+        ctx.results["age"] = (self._age(ctx, k) if ctx.src is not None and k > 0 else None)
         return None
+
+    @staticmethod
+    def _age(ctx, k):
+        """:func:`_gel_age`, cached by the trajectory file's identity (and the scene file's) when it has one:
+        it reads every frame up to k (≈ 0.5 s per analysis of a reduced run, most of a cached rerun)."""
+        if ctx.file_digest is None:
+            return _gel_age(ctx.source, ctx.src, k, ctx.delta, ctx.notes)
+        from .._cache import file_digest
+
+        scene_file = _scene_file(ctx.source)
+        key = ctx.cache.key("age", input=ctx.file_digest, params={
+            "k": int(k), "delta": ctx.delta, "scene": None if scene_file is None else file_digest(scene_file)})
+        hit = ctx.cache.get(key, check=lambda a: "age" in a and "notes" in a)
+        if hit is not None:
+            ctx.notes.extend(str(n) for n in hit["notes"])
+            return json.loads(str(hit["age"]))
+        notes = []
+        age = _gel_age(ctx.source, ctx.src, k, ctx.delta, notes)
+        ctx.notes.extend(notes)
+        ctx.cache.put(key, {"age": np.array(json.dumps(age)), "notes": np.array(notes, dtype=str)})
+        return age
 
 
 @dataclass(frozen=True)

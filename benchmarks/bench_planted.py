@@ -13,7 +13,7 @@ Prints markdown tables (docs/clusters.md, "Calibration on planted gels"):
    word2vec dimensions, model-selection criterion, k_max);
 3. ``demo``: the demo gel (1,990 particles): k, bridge fraction, seed-to-seed ARI, ARI vs Leiden, time;
 4. ``full``: the 9,213-particle gelgen gel (benchmarks/gelgen.py, ``gel_network(9213, seed=1)``): calibrated
-   preset, one seed and ``n_seeds=5``, time.
+   preset, one seed and ``n_seeds=5`` (two worker processes, ``n_jobs=2``), time.
 
 Runs are single-threaded where reproducibility needs it (word2vec ``workers=1``, seeded UMAP); 2 cores are enough.
 """
@@ -192,7 +192,7 @@ def bench_full(n=9213, n_seeds=5):
     print("| run | k | bridge fraction | seed agreement (ARI) | time (s) | stages (s) |")
     print("|---|---|---|---|---|---|")
     for name, opts in (("calibrated, 1 seed", dict(preset="calibrated")),
-                       (f"calibrated, n_seeds={n_seeds}", dict(preset="calibrated", n_seeds=n_seeds)),
+                       (f"calibrated, n_seeds={n_seeds}, n_jobs=2", dict(preset="calibrated", n_seeds=n_seeds, n_jobs=2)),
                        ("fast, 1 seed", dict(preset="fast")), ("leiden", dict(method="leiden"))):
         t0 = time.perf_counter()
         r = clusters(net, seed=0, **opts)

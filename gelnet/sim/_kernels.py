@@ -45,7 +45,7 @@ from numba import njit, prange
 
 from ..lib.neighbours import counting_sort, minus_partner_forces, pair_csr
 from ._kernels_meta import (  # noqa: F401
-    NPRM, NTAB, P_CRANGE, P_DT, P_HMIN, P_KAPPA, P_KT, T_A, T_FC, T_GAMMA, T_LUB, T_LUBCUT, T_MCUT, T_MORSE, T_RCC,
+    NPRM, NTAB, P_CRANGE, P_DT, P_HMIN, P_KAPPA, P_KT, P_LE, T_A, T_FC, T_GAMMA, T_LUB, T_LUBCUT, T_MCUT, T_MORSE, T_RCC,
     T_RCD, T_RCUT,
 )
 
@@ -700,6 +700,8 @@ def run_steps(pos, vel, force, image, typ, radii, mass, zeta, pi, pj, disp, box,
     dt = prm[P_DT]
     kT = prm[P_KT]
     rate = state[1]
+    # the velocities' view of the flow: rate (Lees-Edwards) or 0 (BoxShear: only the tilt moves, P_LE = 0)
+    vrate = rate * prm[P_LE]
     Ly = box[1]
     pi, pj = _grouped(pi, pj)
     fstart, pstart, inc = pair_csr(pi, pj, n)
@@ -714,7 +716,7 @@ def run_steps(pos, vel, force, image, typ, radii, mass, zeta, pi, pj, disp, box,
             box[3] += rate * dt
             if flip_tilt(image, box):
                 state[5] += 1
-        dmax2 = _kick_drift_wrap(pos, vel, force, image, mass, disp, box, rate, dt)
+        dmax2 = _kick_drift_wrap(pos, vel, force, image, mass, disp, box, vrate, dt)
         if 2.0 * np.sqrt(dmax2) + abs(state[0] - state[2]) * Ly >= skin:
             pi, pj = build_pairs(pos, typ, radii, box, tab, skin)
             disp[:] = 0.0
@@ -724,8 +726,8 @@ def run_steps(pos, vel, force, image, typ, radii, mass, zeta, pi, pj, disp, box,
             pf = np.empty((pi.shape[0], 3))
         key = _step_key(seed, step)
         last = s == nsteps - 1
-        _pair_pass(pos, vel, typ, radii, pj, fstart, box, tab, prm, key, rate, pf, fself, blk, last)
-        _finish(pstart, inc, pf, fself, force, pos, vel, zeta, mass, kT, dt, rate, key, True)
+        _pair_pass(pos, vel, typ, radii, pj, fstart, box, tab, prm, key, vrate, pf, fself, blk, last)
+        _finish(pstart, inc, pf, fself, force, pos, vel, zeta, mass, kT, dt, vrate, key, True)
         if last:
             state[4] = _sum_blocks(blk, virial)
     return pi, pj

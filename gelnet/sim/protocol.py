@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._kernels_meta import (
-    NPRM, NTAB, P_CRANGE, P_DT, P_HMIN, P_KAPPA, P_KT, T_A, T_FC, T_GAMMA, T_LUB, T_LUBCUT, T_MCUT, T_MORSE, T_RCC,
+    NPRM, NTAB, P_CRANGE, P_DT, P_HMIN, P_KAPPA, P_KT, P_LE, T_A, T_FC, T_GAMMA, T_LUB, T_LUBCUT, T_MCUT, T_MORSE, T_RCC,
     T_RCD, T_RCUT,
 )
 from ._placement import random_placement
@@ -32,6 +32,8 @@ class Stage:
     D0: float
     kappa: float
     rate: float
+    #: "lees-edwards" or "boxshear" (the authors' HOOMD BoxShear: see :class:`~gelnet.sim.Shear`)
+    deformer: str = "lees-edwards"
 
 
 def stages(scene: Scene) -> list[Stage]:
@@ -54,7 +56,8 @@ def stages(scene: Scene) -> list[Stage]:
         if p.shear.relax > 0:
             # the gel re-equilibrates at the shear's kappa before the flow starts (issue 14)
             out.append(Stage("relax", int(round(p.shear.relax / dt)), kT, D0_kT * ia.kT, kappa, 0.0))
-        out.append(Stage("shear", int(math.ceil(p.shear.strain / (rate * dt) - 1e-9)), kT, D0_kT * ia.kT, kappa, rate))
+        out.append(Stage("shear", int(math.ceil(p.shear.strain / (rate * dt) - 1e-9)), kT, D0_kT * ia.kT, kappa, rate,
+                         p.shear.deformer))
     return out
 
 
@@ -131,6 +134,7 @@ def pair_table(scene: Scene, stage: Stage) -> tuple[np.ndarray, np.ndarray]:
     prm[P_HMIN] = ia.lubrication_hmin
     prm[P_KT] = stage.kT
     prm[P_DT] = scene.protocol.dt
+    prm[P_LE] = 0.0 if stage.deformer == "boxshear" else 1.0
     return tab, prm
 
 

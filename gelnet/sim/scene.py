@@ -199,7 +199,9 @@ class Interactions:
 
 
 #: (section, subsection) -> {field: default} of fields added after the first release (not hashed at their default)
-_LATER_FIELDS = {("protocol", "shear"): {"relax": 0.0}}
+_LATER_FIELDS = {("protocol", "shear"): {"relax": 0.0, "deformer": "lees-edwards"}}
+#: How the flow enters a shear stage (:class:`Shear`).
+DEFORMERS = ("lees-edwards", "boxshear")
 
 
 @dataclass(frozen=True)
@@ -224,6 +226,14 @@ class Shear:
     ``kappa`` switches the Morse range for yielding (the paper: kappa a = 10); None keeps the gelation kappa.
     ``relax`` runs that long at the shear's kappa without shear first (a "relax" stage: the gel re-equilibrates
     after the switch; see docs/sim.md, "Shearing a gel").
+
+    ``deformer``: ``"lees-edwards"`` (default; simple shear: images across the y faces stream at +-rate L_y,
+    velocities are remapped when a particle crosses, the dissipative terms see the image's streaming velocity and
+    the implicit solvent streams with the affine profile) or ``"boxshear"``, the paper authors' HOOMD-blue
+    ``hoomd.update.BoxShear``, which only tilts the box (no remap, no image velocity, an implicit solvent at
+    rest): not simple shear, offered to run and compare the authors' own protocol (docs/sim.md). Both start
+    from the affine velocity profile. HOOMD: the authors' build runs either (Lees-Edwards only where a
+    deformer exists); the embedded engine both; LAMMPS Lees-Edwards only.
     """
 
     strain: float = 1.0
@@ -231,6 +241,7 @@ class Shear:
     rate: float | None = None
     kappa: float | None = None
     relax: float = 0.0
+    deformer: str = "lees-edwards"
 
     def __post_init__(self):
         o = "Shear"
@@ -244,6 +255,7 @@ class Shear:
         object.__setattr__(self, "kappa", check_float(self.kappa, "kappa", o, low=0, low_inclusive=False,
                                                       allow_none=True))
         object.__setattr__(self, "relax", _pos(self.relax, "relax", o, zero=True))
+        object.__setattr__(self, "deformer", check_choice(self.deformer, "deformer", o, DEFORMERS))
 
 
 @dataclass(frozen=True)

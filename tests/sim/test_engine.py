@@ -79,6 +79,40 @@ def test_lees_edwards_continuity_across_tilt_flips(tmp_path, seed):
         assert np.all(np.abs(s_x) <= 0.5 + 1e-6)
 
 
+def test_boxshear_tilts_the_box_and_nothing_else(tmp_path, seed):
+    """deformer "boxshear" (the authors' HOOMD BoxShear): the same tilt and flips as Lees-Edwards, but a particle
+    crossing a y face keeps its velocity (no remap) and the implicit solvent is at rest."""
+    # a hot ideal gas, so that many particles cross the y faces in 1.3 time units
+    sc, res = _sheared(tmp_path, seed, **{"interactions.morse": False, "interactions.contact": False,
+                                          "interactions.kT": 20.0,
+                                          "protocol.shear": {"strain": 2.6, "rate": 2.0, "deformer": "boxshear"}})
+    frames = [f for f in _frames(res.trajectory) if f.log["gelnet/shear_rate"][0] > 0]
+    xy = np.array([f.configuration.box[3] for f in frames])
+    assert np.sum(np.diff(xy) < -0.5) == 3
+    dt = 10 * sc.protocol.dt
+    rate, Ly = 2.0, 16.0
+    crossed = 0
+    for a, b in zip(frames[:-1], frames[1:]):
+        ua, ub = _unwrapped(a), _unwrapped(b)
+        va, vb = a.particles.velocity.astype(float), b.particles.velocity.astype(float)
+        cross = a.particles.image[:, 1] != b.particles.image[:, 1]
+        crossed += int(cross.sum())
+        # a crossing keeps v_x (Lees-Edwards would remap it by -+ rate Ly = -+32)
+        assert np.all(np.abs(vb[cross, 0] - va[cross, 0]) < 4.0)
+        # elsewhere the image-unwrapped x moves with v plus the image's tilt velocity n_y rate Ly
+        stay = ~cross
+        step = 0.5 * (va + vb) * dt
+        step[:, 0] += rate * Ly * a.particles.image[:, 1] * dt
+        np.testing.assert_allclose((ub - ua)[stay], step[stay], atol=0.05)
+    assert crossed >= 3
+    # the drag pulls towards rest: the affine kick at the start decays (Lees-Edwards keeps the profile)
+    late = frames[-1]
+    y = late.particles.position[:, 1].astype(float)
+    v0 = frames[0].particles.velocity[:, 0].astype(float)
+    assert abs(np.polyfit(y, late.particles.velocity[:, 0].astype(float), 1)[0]) < 0.6 * abs(
+        np.polyfit(frames[0].particles.position[:, 1].astype(float), v0, 1)[0])
+
+
 def test_sheared_suspension_has_positive_stress_and_linear_profile(tmp_path, seed):
     sc, res = _sheared(tmp_path, seed, **{"system.phi": 0.3, "interactions.morse": False,
                                           "protocol.shear": {"strain": 3.0, "rate": 1.0}})

@@ -109,14 +109,15 @@ def test_gelation_statistics_seeds(tmp_path):
     assert abs(tet["embedded"].mean() - tet["hoomd"].mean()) < 4 * spread, tet
 
 
-def sheared_fluid(engine, seed, tmp_path, rate=1.0):
-    sc = explicit_fluid(seed, time=0.3, protocol={"shear": {"strain": 2.0, "rate": rate}},
+def sheared_fluid(engine, seed, tmp_path, rate=1.0, deformer="lees-edwards"):
+    sc = explicit_fluid(seed, time=0.3, protocol={"shear": {"strain": 2.0, "rate": rate, "deformer": deformer}},
                         output={"shear_log_period": 10, "shear_frame_period": 200})
-    if engine == "hoomd":
+    out = tmp_path / f"eta-{engine}-{seed}-{deformer}"
+    if engine == "hoomd" and deformer == "lees-edwards":
         with pytest.warns(Warning, match="not Lees-Edwards"):
-            res = gs.run(sc, engine=engine, out=tmp_path / f"eta-{engine}-{seed}")
+            res = gs.run(sc, engine=engine, out=out)
     else:
-        res = gs.run(sc, engine=engine, out=tmp_path / f"eta-{engine}-{seed}")
+        res = gs.run(sc, engine=engine, out=out)
     steps, s = _log(res.log, "gelnet/shear_stress")
     start = 400 + int(1.0 / sc.protocol.dt)  # equilibrate + gelate, then one strain unit to steady state
     sel = steps > start
@@ -146,6 +147,18 @@ def test_sheared_fluid_viscosity(tmp_path):
     assert abs(emb[:, 0].mean() / 0.32 - 1) < 0.25
     assert abs(emb[:, 1].mean() - 1) < 0.1  # the affine profile holds to the faces
     assert hd[:, 1].mean() < 0.85 and hd[:, 0].mean() < 0.5 * emb[:, 0].mean()
+
+
+def test_boxshear_same_on_both_engines(tmp_path):
+    """The authors' shear (deformer "boxshear": a tilting box, no Lees-Edwards remap) run on their build and
+    emulated by the embedded engine: the same flow. Measured (seeds 1, 2; docs/sim.md): edge layers at 0.530 /
+    0.520 (embedded) and 0.524 / 0.517 (HOOMD) of the affine speed, sigma_xy / rate 0.004 / -0.059 and -0.050 /
+    0.013 (about zero: not the viscosity 0.31 that Lees-Edwards gives on the same fluid)."""
+    got = {e: sheared_fluid(e, 1, tmp_path, deformer="boxshear") for e in ENGINES}
+    print("boxshear: sigma/rate, edge speed / affine", got)
+    (eta_e, lag_e), (eta_h, lag_h) = got["embedded"], got["hoomd"]
+    assert abs(lag_e - lag_h) < 0.05 and lag_e < 0.6 and lag_h < 0.6, got
+    assert abs(eta_e) < 0.12 and abs(eta_h) < 0.12, got
 
 
 def colloid_msd(engine, seed, tmp_path, time=2.0):
@@ -185,15 +198,17 @@ def test_colloid_diffusion_seeds(tmp_path):
 
 @pytest.mark.slow
 def test_percolation_time_and_tetrahedra_same_within_seed_spread(tmp_path):
-    """Gelation to percolation on both engines (L = 20 implicit gel, t = 200, three seeds each): the time to
-    percolation (gelnet.topology.percolation_time, frames every 2 time units) and the final tetrahedral fraction
-    agree within the seed-to-seed spread. Measured 2026-12-17: t_perc 71.1 +- 10.1 (embedded) vs 72.5 +- 9.9
-    (HOOMD), tetrahedral fraction 0.39 +- 0.07 vs 0.48 +- 0.08 (docs/sim.md)."""
+    """Gelation to percolation on both engines (L = 20 implicit gel, t = 200, eight seeds each): the time to
+    percolation (gelnet.topology.percolation_time, frames every 2 time units), the final tetrahedral fraction, the
+    final mean coordination and the colloids' kinetic temperature over the second half agree within the
+    seed-to-seed spread. Three seeds (session 5) left z 0.15 apart (HOOMD higher, 3 standard errors); eight seeds
+    (session 7) put the two means 0.02 apart: the gap was the seeds' (docs/sim.md)."""
     from gelnet.topology import percolation_time
 
-    t_perc, tet = {e: [] for e in ENGINES}, {e: [] for e in ENGINES}
+    seeds = range(1, 9)
+    got = {q: {e: [] for e in ENGINES} for q in ("t_perc", "tet", "z", "T")}
     for e in ENGINES:
-        for seed in (1, 2, 3):
+        for seed in seeds:
             sc = gs.Scene.from_dict({"name": "same-physics-perc", "system": {"L": 20.0},
                                      "protocol": {"seed": seed, "equilibrate": 0.2, "gelate": 200.0},
                                      "output": {"frame_period": 2000, "log_period": 1000,
@@ -201,11 +216,22 @@ def test_percolation_time_and_tetrahedra_same_within_seed_spread(tmp_path):
             res = gs.run(sc, engine=e, out=tmp_path / f"p-{e}-{seed}")
             p = percolation_time(res.trajectory, origin=sc.protocol.equilibrate)
             assert p.found, (e, seed)
-            t_perc[e].append(p.time)
+            got["t_perc"][e].append(p.time)
             with gelnet.io.open(res.trajectory) as tr:
                 net = contact_network(tr[-1], delta=3.0 / sc.interactions.kappa)
-            tet[e].append(float(np.mean(tetrahedra(net).bond_mask)))
-    for values, floor in ((t_perc, 2.0), (tet, 0.02)):
-        a, b = np.array(values["embedded"]), np.array(values["hoomd"])
+            got["tet"][e].append(float(np.mean(tetrahedra(net).bond_mask)))
+            got["z"][e].append(2 * net.n_bonds / net.n_particles)
+            _, T = _log(res.log, "md/compute/ThermodynamicQuantities/kinetic_temperature")
+            got["T"][e].append(float(np.mean(T[len(T) // 2:, 0])))
+    print({q: {e: np.round(v, 4).tolist() for e, v in d.items()} for q, d in got.items()})
+    for q, floor in (("t_perc", 2.0), ("tet", 0.02), ("z", 0.02)):
+        a, b = np.array(got[q]["embedded"]), np.array(got[q]["hoomd"])
         se = np.sqrt(a.var(ddof=1) / len(a) + b.var(ddof=1) / len(b))
-        assert abs(a.mean() - b.mean()) <= 3 * se + floor, values
+        assert abs(a.mean() - b.mean()) <= 3 * se + floor, (q, got[q])
+    # the aging gel is warmer than the bath on both engines, by the heat of the bonds still forming (T - kT tracks
+    # m/(3 zeta) |dU/dt|; 0.1015 without Morse), by less than 10 %; the engines' integrators differ by O(dt) there:
+    # 0.1080 vs 0.1064 at dt = 0.001, 0.1072 vs 0.1073 at dt = 0.0005 (docs/sim.md): 3 % of kT allowed
+    T = {e: np.mean(got["T"][e]) for e in ENGINES}
+    for e in ENGINES:
+        assert 1.0 < T[e] / 0.1 < 1.10, got["T"]
+    assert abs(T["embedded"] - T["hoomd"]) < 0.003, got["T"]

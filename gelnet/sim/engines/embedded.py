@@ -104,7 +104,7 @@ def pair_forces_on(scene: Scene, stage: Stage, pos: np.ndarray, typ: np.ndarray,
         pi, pj = K.build_pairs(pos, typ, radii, b, tab, skin)
         force = np.zeros((n, 3))
         virial = np.zeros(6)
-        K.pair_forces(pos, vel, typ, radii, pi, pj, b, tab, prm, 0, 0, force, virial, float(stage.rate))
+        K.pair_forces(pos, vel, typ, radii, pi, pj, b, tab, prm, 0, 0, force, virial, float(stage.rate * prm[K.P_LE]))
     return force, virial
 
 
@@ -160,7 +160,8 @@ class EmbeddedRun(RunState):
             self.disp[:] = 0.0
             self.state[2] = self.state[0]
             self.state[4] = K.compute_forces(self.pos, self.vel, self.sysd["typ"], self.sysd["radii"], self.zeta,
-                                             self.pi, self.pj, self.box, self.tab, self.prm, st.rate, self.seed,
+                                             self.pi, self.pj, self.box, self.tab, self.prm,
+                                             st.rate * self.prm[K.P_LE], self.seed,
                                              self.step, self.force, self.virial)
 
     def _steps(self, nsteps):

@@ -485,8 +485,9 @@ class HoomdEngine(Engine):
             raise MissingDependencyError(" ".join(plan.problems))
         if plan.backend == "authors-DPDMorse" and scene.interactions.lubrication and any(s.kT > 0 for s in plan.stages):
             warnings.warn(AUTHORS_NOTE, GelnetWarning, stacklevel=4)  # their lubrication noise breaks FDT
-        if any(s.deformer and s.deformer.get("kind") == "BoxShear" for s in plan.stages):
-            warnings.warn(BOXSHEAR_NOTE, GelnetWarning, stacklevel=4)
+        if any(s.deformer and s.deformer.get("kind") == "BoxShear" and not s.deformer.get("requested")
+               for s in plan.stages):
+            warnings.warn(BOXSHEAR_NOTE, GelnetWarning, stacklevel=4)  # Lees-Edwards asked for, BoxShear given
         return {"h": h, "plan": plan, "device": device}
 
     def execute(self, scene: Scene, out: Path, setup, *, resume: bool, progress: bool):

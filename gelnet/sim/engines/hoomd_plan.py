@@ -463,6 +463,18 @@ def _stage_deformer(scene, st, features: HoomdFeatures, problems: list):
     if not st.rate:
         return None
     deformer = None
+    boxshear = getattr(st, "deformer", "lees-edwards") == "boxshear"
+    if boxshear:
+        # asked for by the scene (Shear.deformer): the authors' own shear, whatever else this build has
+        if features.box_shear:
+            return {"kind": "BoxShear", "shear_rate": st.rate, "vinf": st.rate * scene.system.L, "flip": True,
+                    "max_tilt": MAX_TILT, "requested": True}
+        problems.append(
+            f"Stage {st.name!r} asks for deformer 'boxshear' (the authors' hoomd.update.BoxShear), which this "
+            "HOOMD-blue does not have. Use the authors' build, engine='embedded' (which emulates it), or "
+            "deformer 'lees-edwards'."
+        )
+        return None
     if features.lees_edwards:
         deformer = {"kind": "LeesEdwardsBoxDeformer", "shear_rate": st.rate, "max_tilt": MAX_TILT}
     elif features.box_shear:

@@ -584,6 +584,11 @@ class LammpsEngine(Engine):
                 f"The 'neighbor' parameter of run_lammps must be 'multi' or 'bin'. Got {neighbor!r}.")
         for st in stages(scene):
             LS.pair_terms(scene, st, drop_lubrication=drop_lubrication)
+            if st.rate and st.deformer == "boxshear":
+                raise InvalidInputError(
+                    f"Stage {st.name!r} asks for deformer 'boxshear' (the paper authors' HOOMD BoxShear: a tilting box "
+                    "without Lees-Edwards velocity remap), which gelnet does not map onto LAMMPS (its fix deform "
+                    "remaps velocities). Use engine='embedded' or 'hoomd', or deformer 'lees-edwards'.")
         stab = contact_stability(scene)
         if stab > 1.5:
             warnings.warn(f"protocol.dt = {scene.protocol.dt:g} puts the contact repulsion at omega dt = {stab:.2f}.",

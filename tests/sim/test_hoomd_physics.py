@@ -235,3 +235,49 @@ def test_percolation_time_and_tetrahedra_same_within_seed_spread(tmp_path):
     for e in ENGINES:
         assert 1.0 < T[e] / 0.1 < 1.10, got["T"]
     assert abs(T["embedded"] - T["hoomd"]) < 0.003, got["T"]
+
+
+def _boxshear_suspension(engine, seed, tmp_path, deformer="boxshear"):
+    """80 colloids in a DPD solvent (L = 15), sheared to 0.6 at Mn 5.9 right after placement: the beads' edge
+    speed / affine, their kinetic temperature relative to the affine profile, and the mean shear stress."""
+    import gsd.hoomd
+
+    sc = gs.Scene.from_dict({
+        "name": "boxshear-suspension", "fidelity": "explicit",
+        "system": {"L": 15.0, "phi": 0.1, "large_fraction": 0.0, "solvent": True}, "interactions": {"dpd": True},
+        "protocol": {"seed": seed, "equilibrate": 0.1, "gelate": 0.3,
+                     "shear": {"strain": 0.6, "mason": 5.9, "deformer": deformer}},
+        "output": {"frame_period": 100000, "log_period": 100000, "checkpoint_period": 10**6,
+                   "shear_frame_period": 40, "shear_log_period": 10}})
+    res = gs.run(sc, engine=engine, out=tmp_path / f"bs-{engine}-{seed}-{deformer}")
+    rate, L = sc.shear_rate, sc.system.L
+    with gsd.hoomd.open(str(res.trajectory)) as f:
+        fr = f[len(f) - 1]
+    y = fr.particles.position[:, 1].astype(float)
+    v = fr.particles.velocity.astype(float)
+    m = fr.particles.mass.astype(float)
+    w = fr.particles.typeid == fr.particles.typeid.max()
+    edge = np.abs(y[w]) > 0.4 * L
+    lag = float(np.mean(np.abs(v[w, 0][edge])) / np.mean(np.abs(rate * y[w][edge])))
+    u = v[w].copy()
+    u[:, 0] -= rate * y[w]
+    T = float(np.mean(m[w] * np.sum(u ** 2, axis=1)) / 3)
+    _, s = _log(res.log, "gelnet/strain")
+    _, sxy = _log(res.log, "gelnet/shear_stress")
+    return lag, T, float(np.mean(sxy[s[:, 0] > 0.2, 0]))
+
+
+@pytest.mark.slow
+def test_boxshear_suspension_same_on_both_engines(tmp_path):
+    """Colloids in explicit solvent sheared at the paper's Mn = 5.9 with the authors' BoxShear, on their build and
+    on the embedded engine's emulation. Measured (seeds 1, 2; docs/sim.md): edge layers 0.908 / 0.901 vs 0.915 /
+    0.910 of the affine speed; the solvent heats to T = 1.07 / 1.09 vs 1.05 / 0.99 (10x kT; Lees-Edwards: 0.12);
+    stress -0.156 / -0.130 vs -0.158 / -0.128 (Lees-Edwards: +0.41)."""
+    got = {e: np.array([_boxshear_suspension(e, s, tmp_path) for s in (1, 2)]) for e in ENGINES}
+    le = np.array([_boxshear_suspension("embedded", s, tmp_path, "lees-edwards") for s in (1, 2)])
+    print("boxshear suspension (edge, T, stress)", {e: v.round(3).tolist() for e, v in got.items()}, le.round(3))
+    e, h = got["embedded"].mean(axis=0), got["hoomd"].mean(axis=0)
+    assert abs(e[0] - h[0]) < 0.03 and e[0] < 0.95
+    assert abs(e[1] / h[1] - 1) < 0.2 and min(e[1], h[1]) > 5 * 0.1  # both far hotter than kT
+    assert abs(e[2] - h[2]) < 0.06 and max(e[2], h[2]) < 0
+    assert abs(le[:, 0].mean() - 1) < 0.02 and le[:, 1].mean() < 0.15 and le[:, 2].mean() > 0.3

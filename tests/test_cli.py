@@ -87,6 +87,25 @@ def test_analyze_writes_table_and_summary(gel_file, tmp_path):
     assert summary["classes"] == ["tetrahedra", "ebc"]
 
 
+def test_analyze_passes_cluster_seeds_and_jobs(gel_file, tmp_path, monkeypatch):
+    import gelnet.analysis
+
+    seen = {}
+    real = gelnet.analysis.analyze
+
+    def spy(*a, **k):
+        seen.update(k)
+        return real(*a, **dict(k, classes=("tetrahedra",)))
+
+    monkeypatch.setattr(gelnet.analysis, "analyze", spy)
+    path, _ = gel_file
+    args = ["analyze", str(path), "--out", str(tmp_path / "a"), "--quiet", "--cluster-seeds", "3", "--jobs", "2"]
+    assert main(args) == 0
+    assert seen["cluster_options"] == {"n_seeds": 3, "n_jobs": 2} and seen["n_jobs"] == 2
+    assert main(args[:-2] + ["--cluster-seeds", "1", "--jobs", "2"]) == 0  # one seed: nothing to spread
+    assert seen["cluster_options"] == {"n_seeds": 1}
+
+
 @pytest.mark.parametrize(
     "argv, needle",
     [

@@ -908,24 +908,50 @@ def _run_seed(job, bar=None):
     return _community_run(network, nodes, *rest, bar)
 
 
+def _embed_job(job):
+    _, network, nodes, (settings, seeds, p, q, umap_dims, k_search, k_max, workers, validate, keep) = job
+    return _embed_stage(network, nodes, settings, seeds, p, q, umap_dims, workers)
+
+
+def _mixture_job(job, emb):
+    _, network, nodes, (settings, seeds, p, q, umap_dims, k_search, k_max, workers, validate, keep) = job
+    return _mixture_stage(network, nodes, settings, seeds, k_search, k_max, validate, keep, emb)
+
+
 def _parallel_runs(jobs, n_jobs, bar, stages):
     """The seed runs of ``clusters(n_seeds=..., n_jobs=...)`` in ``n_jobs`` worker processes, in seed order.
 
     Workers start from the fork server (spawn where there is none; never fork: numba's and BLAS's threads) with one
-    numba/BLAS thread each; each run is seeded and single-threaded, so the runs are those of the serial loop.
+    numba/BLAS thread each; each run is seeded and single-threaded, so the runs are those of the serial loop. A GMM
+    seed is two tasks, its embedding (node2vec + UMAP) and then its mixtures: all embeddings are queued first and
+    each seed's mixtures as soon as its embedding is back, so no worker idles while the last seeds embed (five seeds
+    on two workers: the makespan of 2.5 runs instead of 3).
     """
-    from concurrent.futures import ProcessPoolExecutor
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
     from ..analysis._backends import _init_worker, _mp_context
 
+    runs = [None] * len(jobs)
     with ProcessPoolExecutor(max_workers=n_jobs, mp_context=_mp_context("forkserver"), initializer=_init_worker,
                              initargs=(1,)) as ex:
-        futures = [ex.submit(_run_seed, job) for job in jobs]
-        runs = []
-        for f in futures:
-            runs.append(f.result())
-            if bar is not None:
-                bar.update(stages)
+        pending = {}
+        for r, job in enumerate(jobs):
+            if job[0] == "gmm":
+                pending[ex.submit(_embed_job, job)] = (r, "embed")
+            else:
+                pending[ex.submit(_run_seed, job)] = (r, "run")
+        while pending:
+            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for f in done:
+                r, what = pending.pop(f)
+                if what == "embed":
+                    pending[ex.submit(_mixture_job, jobs[r], f.result())] = (r, "run")
+                    if bar is not None:
+                        bar.update(2)
+                else:
+                    runs[r] = f.result()
+                    if bar is not None:
+                        bar.update(stages - 2 if jobs[r][0] == "gmm" else stages)
     return runs
 
 
@@ -951,20 +977,21 @@ def _validated_settings(preset, merge_resolution, **overrides) -> dict:
     return settings
 
 
-def _gmm_run(network, nodes, settings, seeds, p, q, umap_dims, k_search, k_max, workers, validate, keep, bar):
-    """One seed of the GMM pipeline on the component ``nodes``."""
-    from ._walks import random_walks
-
-    timings, notes = {}, []
-    labels = np.full(network.n_particles, -1, dtype=np.int64)
-
+def _stepper(timings, bar):
     def step(name, t0):
         timings[name] = time.perf_counter() - t0
         if bar is not None:
             bar.set_postfix_str(name)
             bar.update(1)
+    return step
 
-    # 1. node2vec
+
+def _embed_stage(network, nodes, settings, seeds, p, q, umap_dims, workers, bar=None):
+    """Stages 1-2 of one seed: node2vec (walks, word2vec) and UMAP. Returns the reduced coordinates, timings, notes."""
+    from ._walks import random_walks
+
+    timings, notes = {}, []
+    step = _stepper(timings, bar)
     emb_rng = np.random.default_rng(seeds["embedding"])
     t0 = time.perf_counter()
     walks = random_walks(network, walks_per_node=settings["walks_per_node"], walk_length=settings["walk_length"],
@@ -975,13 +1002,21 @@ def _gmm_run(network, nodes, settings, seeds, p, q, umap_dims, k_search, k_max, 
                              epochs=settings["epochs"], nodes=nodes, workers=workers, walks=walks)
     del walks
     step("word2vec", t0)
-    # 2. UMAP
     t0 = time.perf_counter()
     reduced, umap_notes = _umap(vectors, umap_dims, settings["umap_neighbors"], settings["umap_epochs"], seeds["umap"],
                                 settings["umap_knn"], settings["umap_min_dist"])
     notes.extend(umap_notes)
     step("umap", t0)
-    # 3. mixtures over k
+    return dict(reduced=reduced, timings=timings, notes=notes)
+
+
+def _mixture_stage(network, nodes, settings, seeds, k_search, k_max, validate, keep, emb, bar=None):
+    """Stages 3-4 of one seed on its embedding ``emb`` (from :func:`_embed_stage`): mixtures over k, validation,
+    merge. Returns the run's dict."""
+    timings, notes = dict(emb["timings"]), list(emb["notes"])
+    step = _stepper(timings, bar)
+    reduced = emb["reduced"]
+    labels = np.full(network.n_particles, -1, dtype=np.int64)
     t0 = time.perf_counter()
     gm_labels, k_bic, table, bic_refit, n_bad = gaussian_mixture_bic(
         reduced, seed=seeds["gmm"], k_search=k_search, k_max=k_max, n_init=settings["n_init"], k_rtol=settings["k_rtol"],
@@ -991,7 +1026,6 @@ def _gmm_run(network, nodes, settings, seeds, p, q, umap_dims, k_search, k_max, 
     if n_bad:
         notes.append(f"{n_bad} Gaussian-mixture fit(s) stopped at max_iter before converging (kept).")
     step("gmm", t0)
-    # 4. validation
     t0 = time.perf_counter()
     labels[nodes] = gm_labels
     labels, report = _validated(network, labels, validate)
@@ -1000,6 +1034,12 @@ def _gmm_run(network, nodes, settings, seeds, p, q, umap_dims, k_search, k_max, 
     step("validation", t0)
     return dict(labels=labels, k_bic=k_bic, table=table, bic_refit=bic_refit, report=report, timings=timings,
                 notes=notes, embedding=reduced if keep else None)
+
+
+def _gmm_run(network, nodes, settings, seeds, p, q, umap_dims, k_search, k_max, workers, validate, keep, bar):
+    """One seed of the GMM pipeline on the component ``nodes``: embedding, then mixtures and validation."""
+    emb = _embed_stage(network, nodes, settings, seeds, p, q, umap_dims, workers, bar)
+    return _mixture_stage(network, nodes, settings, seeds, k_search, k_max, validate, keep, emb, bar)
 
 
 def _validated(network, labels, validate):

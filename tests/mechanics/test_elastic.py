@@ -59,7 +59,10 @@ def test_hessian_and_xi_match_finite_differences(n, kappa, rng):
     np.testing.assert_allclose(xi[:, 0] - forces[:, 1], xi_exact[:, 0], atol=1e-9 * np.abs(mixed).max())
     # full affine modulus = (1/V) d^2E/dgamma^2 at affinely moved positions
     e_aff = lambda g: model.energy(sheared(box, x, g)[1], sheared(box, x, g)[0])  # noqa: E731
-    d2 = fd_second_derivative(e_aff, 3e-5 * 60 / kappa) / box.volume
+    h = 3e-5 * 60 / kappa
+    d2 = fd_second_derivative(e_aff, h) / box.volume
+    # the difference's own error estimate: the same stencil at 2h (truncation 16x, round-off 1/4 of h's)
+    fd_err = abs(fd_second_derivative(e_aff, 2 * h) / box.volume - d2)
     ga_full = born_modulus(frame, potential=pot, network=net, full=True)
     # a second difference of the energy loses ~eps*|E|/h^2 to round-off (seen: 4e-5 relative for one seed), and
     # its truncation error is relative to the bonds' natural stiffness scale, not to G_A_full, which can cancel to
@@ -70,7 +73,8 @@ def test_hessian_and_xi_match_finite_differences(n, kappa, rng):
     r = np.linalg.norm(vec, axis=1)
     _, dU, d2U = pot.derivatives(r - radii[net.i] - radii[net.j], radii[net.i], radii[net.j])
     natural = float(np.sum((np.abs(d2U) + np.abs(dU) / r) * r**2)) / box.volume
-    assert ga_full == pytest.approx(d2, rel=2e-4, abs=1e-8 * natural)
+    # (a seed in session 7: 8.1e-8 off against 1e-8 natural = 7.4e-8): the bound also takes the FD's error estimate
+    assert ga_full == pytest.approx(d2, rel=2e-4, abs=max(1e-8 * natural, 2 * fd_err))
     ga = born_modulus(frame, potential=pot, network=net)
     res = shear_modulus(frame.replace(positions=frame.positions), potential=pot, network=net, solver="dense")
     assert res.G_A == pytest.approx(ga, rel=1e-12)

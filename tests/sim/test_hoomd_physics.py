@@ -281,3 +281,42 @@ def test_boxshear_suspension_same_on_both_engines(tmp_path):
     assert abs(e[1] / h[1] - 1) < 0.2 and min(e[1], h[1]) > 5 * 0.1  # both far hotter than kT
     assert abs(e[2] - h[2]) < 0.06 and max(e[2], h[2]) < 0
     assert abs(le[:, 0].mean() - 1) < 0.02 and le[:, 1].mean() < 0.15 and le[:, 2].mean() > 0.3
+
+
+def _boxshear_gel_breaks(engine, seed, tmp_path):
+    """The L = 20 implicit gel (t = 200), relaxed 10 time units at kappa a = 10, then sheared to 3 at Mn 0.6 with
+    the authors' BoxShear: fraction of the bonds at the shear's start (h <= 0.05) beyond 3/kappa = 0.3 at strains
+    0.5, 1 and 3."""
+    import gsd.hoomd
+
+    sc = gs.Scene.from_dict({"name": "boxshear-gel", "system": {"L": 20.0},
+                             "protocol": {"seed": seed, "equilibrate": 0.2, "gelate": 200.0,
+                                          "shear": {"strain": 3.0, "mason": 0.6, "kappa": 10.0, "relax": 10.0,
+                                                    "deformer": "boxshear"}},
+                             "output": {"frame_period": 100000, "log_period": 100000, "checkpoint_period": 10**7,
+                                        "shear_frame_period": 800, "shear_log_period": 800}})
+    res = gs.run(sc, engine=engine, out=tmp_path / f"bsgel-{engine}-{seed}")
+    with gsd.hoomd.open(str(res.trajectory)) as f:
+        strain = np.array([float(fr.log["gelnet/strain"][0]) for fr in f])
+    with gelnet.io.open(res.trajectory) as tr:
+        frames = list(tr)
+    net = contact_network(frames[int(np.flatnonzero(strain <= 1e-9)[-1])], delta=0.05)
+    out = []
+    for target in (0.5, 1.0, 3.0):
+        fr = frames[int(np.argmin(np.abs(strain - target)))]
+        d = fr.box.minimum_image(fr.positions[net.j] - fr.positions[net.i])
+        out.append(float(np.mean(np.linalg.norm(d, axis=1) - fr.radii[net.i] - fr.radii[net.j] > 0.3)))
+    return out
+
+
+@pytest.mark.slow
+def test_boxshear_gel_breaks_alike_on_both_engines(tmp_path):
+    """A sheared gel, the paper authors' shear on their build and emulated: the fraction of bonds broken at strains
+    0.5, 1, 3 agrees within the seed spread. Measured (seeds 1-7, session 7; docs/sim.md): embedded 0.156, 0.209,
+    0.226 (sd 0.06-0.08); HOOMD 0.139, 0.193, 0.211 (sd 0.04-0.05). (The stress is not compared: HOOMD's logged
+    virial has no contact or random pair forces.)"""
+    got = {e: np.array([_boxshear_gel_breaks(e, s, tmp_path) for s in range(1, 7)]) for e in ENGINES}
+    print("boxshear gel, fraction broken at strain 0.5, 1, 3", {e: v.round(3).tolist() for e, v in got.items()})
+    a, b = got["embedded"], got["hoomd"]
+    se = np.sqrt(a.var(axis=0, ddof=1) / len(a) + b.var(axis=0, ddof=1) / len(b))
+    assert np.all(np.abs(a.mean(axis=0) - b.mean(axis=0)) <= 3 * se + 0.02), got

@@ -691,7 +691,9 @@ def run_steps(pos, vel, force, image, typ, radii, mass, zeta, pi, pj, disp, box,
               nsteps, skin, virial):
     """Advance ``nsteps`` velocity-Verlet steps in place.
 
-    ``state`` = [strain, rate, strain_at_build, rebuilds, epot, flips]. Forces at entry must be those of the
+    ``state`` = [strain, rate, strain_at_build, rebuilds, epot, flips]. The tilt grows at ``rate``; the velocities
+    see the flow at ``rate * prm[P_LE]`` (1: Lees-Edwards remap, image velocity and implicit profile; 0: the
+    authors' BoxShear, where only the box moves). Forces at entry must be those of the
     current configuration (from the previous step or :func:`compute_forces`). Returns the (possibly rebuilt)
     pair list. Each step: half kick + drift + wrap (parallel over particles), [pair-list rebuild], pair
     pass (parallel over blocks of finders), partner gather + Langevin + half kick (parallel over particles).

@@ -2,6 +2,7 @@
 ``hoomd`` package that records calls with the real API's signatures and evaluates HOOMD's documented force laws.
 """
 
+import dataclasses
 import math
 import sys
 import types
@@ -171,6 +172,26 @@ def test_refusals_lubrication_shear_and_implicit_shear():
 
 def bs_L(protocol):
     return _explicit(protocol=protocol).system.L
+
+
+def test_boxshear_asked_for_by_the_scene():
+    sh = {"equilibrate": 0.01, "gelate": 0.01, "shear": {"strain": 0.01, "rate": 0.1, "deformer": "boxshear"}}
+    both = dataclasses.replace(LE72, box_shear=True, authors_dpdmorse=True)
+    # asked for: the authors' BoxShear even where a Lees-Edwards deformer exists, and no "not Lees-Edwards" warning
+    plan = H.hoomd_plan(_explicit(protocol=sh), features=both)
+    assert plan.problems == () and plan.stages[-1].deformer["kind"] == "BoxShear"
+    assert plan.stages[-1].deformer["requested"] is True
+    # an implicit solvent at rest is part of that protocol: not refused
+    imp = H.hoomd_plan(_implicit(protocol=sh), features=both)
+    assert imp.problems == () and imp.stages[-1].deformer["kind"] == "BoxShear"
+    # a build without BoxShear says so
+    no = H.hoomd_plan(_explicit(protocol=sh), features=LE72)
+    assert len(no.problems) == 1 and "deformer 'boxshear'" in no.problems[0] and no.stages[-1].deformer is None
+    # the stage carries it; the run id of a Lees-Edwards scene is unchanged by the new field
+    sc = _explicit(protocol=sh)
+    assert gs.stages(sc)[-1].deformer == "boxshear"
+    le = _explicit(protocol={**sh, "shear": {"strain": 0.01, "rate": 0.1}})
+    assert le.run_id == le.replace(**{"protocol.shear.deformer": "lees-edwards"}).run_id != sc.run_id
 
 
 def test_plan_dataframe_and_seed():

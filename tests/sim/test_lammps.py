@@ -426,3 +426,13 @@ def test_two_mpi_ranks(tmp_path):
     ea = a[-1].log["md/compute/ThermodynamicQuantities/potential_energy"][0]
     eb = b[-1].log["md/compute/ThermodynamicQuantities/potential_energy"][0]
     assert abs(ea - eb) < 0.5 * abs(ea) + 5.0
+
+
+@needs_lammps
+def test_boxshear_is_refused_before_the_run_starts(tmp_path):
+    from gelnet.errors import InvalidInputError
+
+    sc = tiny(**{"protocol.shear": {"strain": 0.1, "rate": 0.5, "deformer": "boxshear"}})
+    with pytest.raises(InvalidInputError, match="boxshear.*engine='embedded' or 'hoomd'"):
+        gs.run(sc, engine="lammps", out=tmp_path / "r")
+    assert not (tmp_path / "r").exists()  # refused before the directory is made

@@ -87,7 +87,7 @@ def _quiescent_frame(traj, scene) -> int:
 
     shear_start = sum(s.n_steps for s in stages(scene) if s.name != "shear")
     with io.open(traj) as t:
-        steps = [t[k].step for k in range(len(t))]
+        steps = t.read_log()["step"].tolist()  # the step chunks only (GSD): no frame is read
     before = [k for k, s in enumerate(steps) if s <= shear_start]
     if not before or before[-1] == len(steps) - 1:
         raise InvalidInputError(f"The trajectory {traj} has no frames after the quiescent one: it was not sheared.")

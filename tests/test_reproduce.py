@@ -128,3 +128,23 @@ def test_wall_estimate_is_the_pools_schedule():
         # never better than a perfect split, never worse than one at a time
         assert max(t.sum() / jobs, t.max()) - 1e-9 <= _makespan(t, jobs) <= t.sum() + 1e-9
     assert _makespan([10, 10, 5, 5, 1, 1], 2) == 16
+
+
+def test_quiescent_frame_is_the_last_before_the_shear(tmp_path):
+    import numpy as np
+
+    import gelnet
+    from gelnet.errors import InvalidInputError
+    from gelnet.reproduce import _quiescent_frame
+
+    sc = _scene("bimodal", "reduced", 1, None)
+    shear_start = sum(s.n_steps for s in gs.stages(sc) if s.name != "shear")
+    frame = gelnet.Frame(positions=np.zeros((2, 3)) + [[0, 0, 0], [3, 0, 0]], radii=np.ones(2),
+                         box=gelnet.Box.cube(10.0))
+    steps = [0, shear_start - 1000, shear_start, shear_start + 400, shear_start + 800]
+    path = tmp_path / "t.gsd"
+    gelnet.io.write_gsd(path, [frame.replace(step=s) for s in steps])
+    assert _quiescent_frame(path, sc) == 2
+    gelnet.io.write_gsd(path, [frame.replace(step=s) for s in steps[:3]])
+    with pytest.raises(InvalidInputError, match="not sheared"):
+        _quiescent_frame(path, sc)

@@ -67,29 +67,46 @@ class ReadStage(Stage):
     def run(self, ctx):
         k = ctx.index
         ctx.frame = ctx.src[k] if ctx.src is not None else ctx.frames[k]
-        ctx.results["age"] = (self._age(ctx, k) if ctx.src is not None and k > 0 else None)
+        age = None
+        if ctx.src is not None and k > 0:
+            (age, notes), _ = _AGE.cached_value(ctx, k)
+            ctx.notes.extend(notes)
+        ctx.results["age"] = age
         return None
 
-    @staticmethod
-    def _age(ctx, k):
-        """:func:`_gel_age`, cached by the trajectory file's identity (and the scene file's) when it has one:
-        it reads every frame up to k (≈ 0.5 s per analysis of a reduced run, most of a cached rerun)."""
+
+class _AgeValue(Stage):
+    """The gel's age at frame k (:func:`_gel_age`, which reads every frame up to k: ≈ 0.5 s per analysis of a
+    reduced run, most of a cached rerun), cached by the trajectory file's identity and the scene file's. Not a
+    pipeline stage: :class:`ReadStage` asks it for the value."""
+
+    name = "age"
+
+    def cache_key(self, ctx, k):
         if ctx.file_digest is None:
-            return _gel_age(ctx.source, ctx.src, k, ctx.delta, ctx.notes)
+            return None
         from .._cache import file_digest
 
         scene_file = _scene_file(ctx.source)
-        key = ctx.cache.key("age", input=ctx.file_digest, params={
-            "k": int(k), "delta": ctx.delta, "scene": None if scene_file is None else file_digest(scene_file)})
-        hit = ctx.cache.get(key, check=lambda a: "age" in a and "notes" in a)
-        if hit is not None:
-            ctx.notes.extend(str(n) for n in hit["notes"])
-            return json.loads(str(hit["age"]))
+        return ctx.file_digest, {"k": int(k), "delta": ctx.delta,
+                                 "scene": None if scene_file is None else file_digest(scene_file)}
+
+    def valid(self, a, ctx, k):
+        return "age" in a and "notes" in a
+
+    def compute(self, ctx, k):
         notes = []
-        age = _gel_age(ctx.source, ctx.src, k, ctx.delta, notes)
-        ctx.notes.extend(notes)
-        ctx.cache.put(key, {"age": np.array(json.dumps(age)), "notes": np.array(notes, dtype=str)})
-        return age
+        return _gel_age(ctx.source, ctx.src, k, ctx.delta, notes), notes
+
+    def to_arrays(self, value):
+        age, notes = value
+        return {"age": np.array(json.dumps(age)), "notes": np.array(notes, dtype=str)}
+
+    def from_arrays(self, a, ctx, k):
+        return json.loads(str(a["age"])), [str(n) for n in a["notes"]]
+
+
+_AGE = _AgeValue()
 
 
 @dataclass(frozen=True)

@@ -458,17 +458,21 @@ def _stage_method(scene, st, types, a, m):
     return "ConstantVolume", {}
 
 
+def _box_shear(scene, st, **extra):
+    # measured: d(xy)/dt = vinf / L_y with deltaT the time per trigger; flips xy -> xy - 1 at +1/2
+    return {"kind": "BoxShear", "shear_rate": st.rate, "vinf": st.rate * scene.system.L, "flip": True,
+            "max_tilt": MAX_TILT, **extra}
+
+
 def _stage_deformer(scene, st, features: HoomdFeatures, problems: list):
     """The shear of one stage (None at rest); appends to ``problems`` what this HOOMD-blue cannot shear."""
     if not st.rate:
         return None
     deformer = None
-    boxshear = getattr(st, "deformer", "lees-edwards") == "boxshear"
-    if boxshear:
+    if st.deformer == "boxshear":
         # asked for by the scene (Shear.deformer): the authors' own shear, whatever else this build has
         if features.box_shear:
-            return {"kind": "BoxShear", "shear_rate": st.rate, "vinf": st.rate * scene.system.L, "flip": True,
-                    "max_tilt": MAX_TILT, "requested": True}
+            return _box_shear(scene, st, requested=True)
         problems.append(
             f"Stage {st.name!r} asks for deformer 'boxshear' (the authors' hoomd.update.BoxShear), which this "
             "HOOMD-blue does not have. Use the authors' build, engine='embedded' (which emulates it), or "
@@ -478,9 +482,7 @@ def _stage_deformer(scene, st, features: HoomdFeatures, problems: list):
     if features.lees_edwards:
         deformer = {"kind": "LeesEdwardsBoxDeformer", "shear_rate": st.rate, "max_tilt": MAX_TILT}
     elif features.box_shear:
-        # measured: d(xy)/dt = vinf / L_y with deltaT the time per trigger; flips xy -> xy - 1 at +1/2
-        deformer = {"kind": "BoxShear", "shear_rate": st.rate, "vinf": st.rate * scene.system.L, "flip": True,
-                    "max_tilt": MAX_TILT}
+        deformer = _box_shear(scene, st)
     else:
         problems.append(
             f"Stage {st.name!r} shears at rate {st.rate:.4g}, but this HOOMD-blue has neither a Lees-Edwards "

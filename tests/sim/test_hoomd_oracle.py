@@ -414,3 +414,59 @@ def test_real_run_writes_embedded_schema_and_resumes(tmp_path, monkeypatch):
         assert [int(f.configuration.step) for f in a] == [int(f.configuration.step) for f in b]
         # the resumed state restarts from HOOMD's float32 restart file: close, not bitwise
         np.testing.assert_allclose(a[-1].particles.position, b[-1].particles.position, atol=0.05)
+
+
+def test_contact_only_terms_equal_the_contact_scene(seed):
+    """``pair_forces_on(..., terms="contact")`` is the scene with every other term off (what the HOOMD writer adds
+    to the authors' virial, which holds no contact force)."""
+    rng = np.random.default_rng(seed)
+    pos, typ, vel, box = _config(rng, n_beads=0)
+    sc = _scene(morse=True, contact=True, lubrication=True, morse_cutoff=60.0)  # one cutoff, as theirs
+    st = stages(sc)[1]
+    F, W = E.pair_forces_on(sc, st, pos, typ, box, vel=vel, terms="contact")
+    Fo, Wo = E.pair_forces_on(_scene(contact=True), st, pos, typ, box, vel=vel)
+    assert np.max(np.abs(Wo)) > 0
+    np.testing.assert_array_equal(F, Fo)
+    np.testing.assert_array_equal(W, Wo)
+    Fh, Wh = H.pair_forces_on(sc, st, pos, typ, box, vel=vel, backend="authors")
+    _close(Wh + W, authors_expected(sc, st, pos, typ, box, vel)[1] + W, "HOOMD virial + contact")
+    with pytest.raises(gelnet.errors.InvalidInputError, match="'all' or 'contact'"):
+        E.pair_forces_on(sc, st, pos, typ, box, terms="morse")
+
+
+def test_real_run_stress_holds_the_contact_force(tmp_path):
+    """The stress a HOOMD run logs is the whole pair virial: recomputed from each frame by the embedded engine (all
+    terms, plus gelnet's kinetic part) it matches, where the contact force is active too (the authors' virial
+    leaves it out; the writer adds it back). Frames are float32: a stiff contact pair then moves the recomputed
+    contact stress by up to ~1 % of itself."""
+    import gsd.hoomd
+    from gelnet.sim.protocol import build_system
+
+    sc = _small_run_scene(protocol={"seed": 4, "equilibrate": 0.1, "gelate": 3.0},
+                          output={"frame_period": 500, "log_period": 100, "checkpoint_period": 100000})
+    res = gs.run(sc, engine="hoomd", out=tmp_path / "r")
+    m = build_system(sc)["mass"]
+    active = 0
+    with gsd.hoomd.open(str(res.trajectory)) as f, gsd.hoomd.open(str(res.log)) as g:
+        logged = {int(x.configuration.step): np.asarray(x.log["md/compute/ThermodynamicQuantities/pressure_tensor"],
+                                                        dtype=np.float64) for x in g}
+        for fr in f:
+            pos = fr.particles.position.astype(np.float64)
+            vel = fr.particles.velocity.astype(np.float64)
+            typ = fr.particles.typeid.astype(np.int64)
+            b = fr.configuration.box
+            box = gelnet.Box(*map(float, b[:3]), xy=float(b[3]))
+            stage = stages(sc)[int(fr.log["gelnet/stage"][0])]
+            V = box.Lx * box.Ly * box.Lz
+            k = np.einsum("i,ia,ib->ab", m, vel, vel)
+            kin = np.array([k[0, 0], k[0, 1], k[0, 2], k[1, 1], k[1, 2], k[2, 2]])
+            want = (kin + E.pair_forces_on(sc, stage, pos, typ, box)[1]) / V
+            contact = E.pair_forces_on(sc, stage, pos, typ, box, terms="contact")[1] / V
+            got = logged[int(fr.configuration.step)]
+            tol = 1e-4 * np.max(np.abs(want)) + 0.02 * np.max(np.abs(contact))
+            assert np.max(np.abs(got - want)) <= tol, (fr.configuration.step, got, want, contact)
+            if np.max(np.abs(contact)) > 0.1 * np.max(np.abs(want)):
+                active += 1
+                # without the writer's correction the logged stress would miss it by far more than the tolerance
+                assert np.max(np.abs(got - contact - want)) > 10 * tol
+    assert active >= 1  # this seed's gel has stiff-contact pairs at some frames (measured: 3 of 8)

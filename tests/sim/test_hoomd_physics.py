@@ -283,10 +283,13 @@ def test_boxshear_suspension_same_on_both_engines(tmp_path):
     assert abs(le[:, 0].mean() - 1) < 0.02 and le[:, 1].mean() < 0.15 and le[:, 2].mean() > 0.3
 
 
+STRESS_WINDOWS = ((0.0, 0.1), (0.1, 0.5), (0.5, 1.0), (1.0, 3.0))
+
+
 def _boxshear_gel_breaks(engine, seed, tmp_path):
     """The L = 20 implicit gel (t = 200), relaxed 10 time units at kappa a = 10, then sheared to 3 at Mn 0.6 with
     the authors' BoxShear: fraction of the bonds at the shear's start (h <= 0.05) beyond 3/kappa = 0.3 at strains
-    0.5, 1 and 3."""
+    0.5, 1 and 3, and the mean shear stress over the strain windows :data:`STRESS_WINDOWS`."""
     import gsd.hoomd
 
     sc = gs.Scene.from_dict({"name": "boxshear-gel", "system": {"L": 20.0},
@@ -294,7 +297,7 @@ def _boxshear_gel_breaks(engine, seed, tmp_path):
                                           "shear": {"strain": 3.0, "mason": 0.6, "kappa": 10.0, "relax": 10.0,
                                                     "deformer": "boxshear"}},
                              "output": {"frame_period": 100000, "log_period": 100000, "checkpoint_period": 10**7,
-                                        "shear_frame_period": 800, "shear_log_period": 800}})
+                                        "shear_frame_period": 800, "shear_log_period": 40}})
     res = gs.run(sc, engine=engine, out=tmp_path / f"bsgel-{engine}-{seed}")
     with gsd.hoomd.open(str(res.trajectory)) as f:
         strain = np.array([float(fr.log["gelnet/strain"][0]) for fr in f])
@@ -306,17 +309,30 @@ def _boxshear_gel_breaks(engine, seed, tmp_path):
         fr = frames[int(np.argmin(np.abs(strain - target)))]
         d = fr.box.minimum_image(fr.positions[net.j] - fr.positions[net.i])
         out.append(float(np.mean(np.linalg.norm(d, axis=1) - fr.radii[net.i] - fr.radii[net.j] > 0.3)))
+    with gsd.hoomd.open(str(res.log)) as f:
+        rows = [(float(x.log["gelnet/strain"][0]), float(x.log["gelnet/shear_stress"][0]), int(x.log["gelnet/stage"][0]))
+                for x in f]
+    g, sxy, stage = map(np.array, zip(*rows))
+    shear = stage == stage.max()
+    for lo, hi in STRESS_WINDOWS:
+        sel = shear & (g > lo) & (g <= hi + 1e-9)
+        out.append(float(sxy[sel].mean()))
     return out
 
 
 @pytest.mark.slow
 def test_boxshear_gel_breaks_alike_on_both_engines(tmp_path):
     """A sheared gel, the paper authors' shear on their build and emulated: the fraction of bonds broken at strains
-    0.5, 1, 3 agrees within the seed spread. Measured (seeds 1-7, session 7; docs/sim.md): embedded 0.156, 0.209,
-    0.226 (sd 0.06-0.08); HOOMD 0.139, 0.193, 0.211 (sd 0.04-0.05). (The stress is not compared: HOOMD's logged
-    virial has no contact or random pair forces.)"""
+    0.5, 1, 3 and the shear stress over strain 0-0.1, 0.1-0.5, 0.5-1, 1-3 agree within the seed spread.
+
+    Measured (seeds 1-6, session 8; docs/sim.md): fractions as in session 7 (seeds 1-7: embedded 0.156, 0.209,
+    0.226; HOOMD 0.139, 0.193, 0.211); stress embedded 0.132 / 0.023 / 0.005 / -0.001, HOOMD 0.123 / 0.036 / 0.011 /
+    -0.004 (|difference| <= 1.2 standard errors). The HOOMD stress holds the contact force since session 8 (the
+    authors' virial leaves it out; without it the start-up stress reads 0.03 instead of 0.11-0.18)."""
     got = {e: np.array([_boxshear_gel_breaks(e, s, tmp_path) for s in range(1, 7)]) for e in ENGINES}
-    print("boxshear gel, fraction broken at strain 0.5, 1, 3", {e: v.round(3).tolist() for e, v in got.items()})
+    print("boxshear gel, fraction broken at strain 0.5, 1, 3 and stress by window",
+          {e: v.round(4).tolist() for e, v in got.items()})
     a, b = got["embedded"], got["hoomd"]
     se = np.sqrt(a.var(axis=0, ddof=1) / len(a) + b.var(axis=0, ddof=1) / len(b))
     assert np.all(np.abs(a.mean(axis=0) - b.mean(axis=0)) <= 3 * se + 0.02), got
+    assert np.all(a[:, 3] > 0.05) and np.all(b[:, 3] > 0.05)  # the start-up stress (contact force included)

@@ -18,7 +18,7 @@ import numpy as np
 from ... import _validation as V
 from ...errors import GelnetWarning, InvalidInputError
 from ...lib import numba_threads
-from .._kernels_meta import P_KT
+from .._kernels_meta import P_CRANGE, P_KT, T_FC, T_RCUT
 from ..protocol import Stage, build_system, contact_stability, pair_table
 from ..rundir import SCENE_FILE, SimulationError, open_gsd, truncate_gsd, write_status
 from ..scene import Scene
@@ -34,7 +34,7 @@ _CHECKPOINT_VERSION = 1
 
 
 def pair_forces_on(scene: Scene, stage: Stage, pos: np.ndarray, typ: np.ndarray, box, *,
-                   vel: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                   vel: np.ndarray | None = None, terms: str = "all") -> tuple[np.ndarray, np.ndarray]:
     r"""Deterministic pair forces of the embedded engine for ``scene``'s force law in ``stage`` on one configuration.
 
     The reference the other engines are checked against (docs/sim.md): the same numba kernels as
@@ -55,6 +55,9 @@ def pair_forces_on(scene: Scene, stage: Stage, pos: np.ndarray, typ: np.ndarray,
     vel : (N, 3) float array or None
         Velocities (None: zero) for the dissipative terms; under shear (``stage.rate``) the image of j across a
         y face moves with v_j + n_y rate L_y x (Lees-Edwards with velocity remap).
+    terms : {"all", "contact"}
+        Every pair term of the law (default), or the stiff contact repulsion alone: what the authors' HOOMD-blue
+        build leaves out of its virial, added back to the stress of a HOOMD run (:mod:`.hoomd`).
 
     Returns
     -------
@@ -95,7 +98,15 @@ def pair_forces_on(scene: Scene, stage: Stage, pos: np.ndarray, typ: np.ndarray,
             f"The 'box' parameter of {where} must be periodic with at most an xy tilt. Got {box!r} instead."
         )
     b = np.array([box.Lx, box.Ly, box.Lz, box.xy], dtype=np.float64)
+    if terms not in ("all", "contact"):
+        raise InvalidInputError(f"The 'terms' parameter of {where} must be 'all' or 'contact'. Got {terms!r} instead.")
     tab, prm = pair_table(scene, stage)
+    if terms == "contact":
+        # the contact term alone, listed out to its own range
+        fc = tab[T_FC].copy()
+        tab = np.zeros_like(tab)
+        tab[T_FC] = fc
+        tab[T_RCUT] = np.where(fc != 0.0, prm[P_CRANGE], 0.0)
     prm = prm.copy()
     prm[P_KT] = 0.0  # the noise amplitude only: A, gamma, mu are set from the stage's kT in the table
     radii = a_type[typ]

@@ -50,7 +50,7 @@ from pathlib import Path
 import numpy as np
 
 from ...errors import GelnetWarning, MissingDependencyError
-from ..protocol import build_system, initial_state
+from ..protocol import build_system, initial_state, stages
 from ..rundir import (
     SCENE_FILE, STATUS_FILE, gsd_frame, log_entries, open_gsd, result, truncate_after, write_status,
 )
@@ -275,6 +275,11 @@ class _Output:
         self.gsd = open_gsd(out / scene.output.gsd, mode)
         self.log = open_gsd(out / scene.output.log, mode)
         self.last_frame = self.last_log = -1
+        # the authors' DPDMorse leaves its contact force out of the virial (measured, docs/sim.md): the writer adds
+        # it back, computed from the same positions by the embedded engine's kernels (the contact term is a
+        # function of the positions alone, so this is the virial HOOMD's own forces have)
+        self.add_contact = plan.backend == "authors-DPDMorse" and scene.interactions.contact
+        self.gstages = {s.name: s for s in stages(scene)}
 
     def stage_index(self, step):
         k = int(np.searchsorted(self.bounds, step, side="right") - 1)
@@ -308,6 +313,8 @@ class _Output:
         six = lambda t: np.array([t[0, 0], t[0, 1], t[0, 2], t[1, 1], t[1, 2], t[2, 2]])  # noqa: E731
         P_h = np.asarray(self.thermo.pressure_tensor, dtype=np.float64)
         P = P_h + (six(kin_g) - six(kin_h)) / V  # HOOMD's virial, gelnet's kinetic part
+        if self.add_contact:
+            P = P + self.contact_virial(st.name, pos, box) / V
         T = float(np.einsum("i,ia,ia->", m, u, u) / max(3 * len(m) - 3, 1))
         log = log_entries(P=P, T=T, potential_energy=float(self.thermo.potential_energy), strain=self.strain(step),
                           rate=rate, stage=k, kappa=st.kappa, time=step * self.plan.dt,
@@ -316,6 +323,18 @@ class _Output:
             return gsd_frame(step, [float(b) for b in box], log)
         return gsd_frame(step, [float(b) for b in box], log, sysd=self.sysd, pos=pos, vel=vel,
                          image=np.asarray(snap.particles.image, dtype=np.int32))
+
+    def contact_virial(self, stage_name, pos, box):
+        """The contact repulsion's virial (6,) over the colloid pairs of ``pos`` (HOOMD order, not divided by V)."""
+        from gelnet.box import Box
+
+        from .embedded import pair_forces_on as embedded_forces
+
+        typ = np.asarray(self.sysd["typ"])
+        col = typ < 2  # S, L: the contact term acts between colloids only
+        b = Box(float(box[0]), float(box[1]), float(box[2]), xy=float(box[3]))
+        _, W = embedded_forces(self.scene, self.gstages[stage_name], pos[col], typ[col], b, terms="contact")
+        return W
 
     def write(self, *, frame: bool, log: bool):
         step = int(self.sim.timestep)

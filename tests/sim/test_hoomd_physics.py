@@ -289,7 +289,8 @@ STRESS_WINDOWS = ((0.0, 0.1), (0.1, 0.5), (0.5, 1.0), (1.0, 3.0))
 def _boxshear_gel_breaks(engine, seed, tmp_path):
     """The L = 20 implicit gel (t = 200), relaxed 10 time units at kappa a = 10, then sheared to 3 at Mn 0.6 with
     the authors' BoxShear: fraction of the bonds at the shear's start (h <= 0.05) beyond 3/kappa = 0.3 at strains
-    0.5, 1 and 3, and the mean shear stress over the strain windows :data:`STRESS_WINDOWS`."""
+    0.5, 1 and 3, the same at 3 in the outer and inner halves of the box along y, and the mean shear stress over the
+    strain windows :data:`STRESS_WINDOWS`."""
     import gsd.hoomd
 
     sc = gs.Scene.from_dict({"name": "boxshear-gel", "system": {"L": 20.0},
@@ -303,12 +304,18 @@ def _boxshear_gel_breaks(engine, seed, tmp_path):
         strain = np.array([float(fr.log["gelnet/strain"][0]) for fr in f])
     with gelnet.io.open(res.trajectory) as tr:
         frames = list(tr)
-    net = contact_network(frames[int(np.flatnonzero(strain <= 1e-9)[-1])], delta=0.05)
+    f0 = frames[int(np.flatnonzero(strain <= 1e-9)[-1])]
+    net = contact_network(f0, delta=0.05)
+    # each bond's midpoint height: the outer half of the box (|y| > L/4) holds the two y faces
+    mid = f0.positions[net.i, 1] + 0.5 * f0.box.minimum_image(f0.positions[net.j] - f0.positions[net.i])[:, 1]
+    outer = np.abs((mid + 0.5 * f0.box.Ly) % f0.box.Ly - 0.5 * f0.box.Ly) > 0.25 * f0.box.Ly
     out = []
     for target in (0.5, 1.0, 3.0):
         fr = frames[int(np.argmin(np.abs(strain - target)))]
         d = fr.box.minimum_image(fr.positions[net.j] - fr.positions[net.i])
-        out.append(float(np.mean(np.linalg.norm(d, axis=1) - fr.radii[net.i] - fr.radii[net.j] > 0.3)))
+        broken = np.linalg.norm(d, axis=1) - fr.radii[net.i] - fr.radii[net.j] > 0.3
+        out.append(float(np.mean(broken)))
+    out += [float(np.mean(broken[outer])), float(np.mean(broken[~outer]))]  # at strain 3
     with gsd.hoomd.open(str(res.log)) as f:
         rows = [(float(x.log["gelnet/strain"][0]), float(x.log["gelnet/shear_stress"][0]), int(x.log["gelnet/stage"][0]))
                 for x in f]
@@ -323,16 +330,20 @@ def _boxshear_gel_breaks(engine, seed, tmp_path):
 @pytest.mark.slow
 def test_boxshear_gel_breaks_alike_on_both_engines(tmp_path):
     """A sheared gel, the paper authors' shear on their build and emulated: the fraction of bonds broken at strains
-    0.5, 1, 3 and the shear stress over strain 0-0.1, 0.1-0.5, 0.5-1, 1-3 agree within the seed spread.
+    0.5, 1, 3 (and at 3 in the outer and inner halves along y) and the shear stress over strain 0-0.1, 0.1-0.5, 0.5-1,
+    1-3 agree within the seed spread, and on both the bonds break at the y faces: at strain 3, 0.41 / 0.38
+    (embedded / HOOMD) of the bonds in the outer half against 0.05 / 0.05 inside (seeds 1-6, session 8).
 
     Measured (seeds 1-6, session 8; docs/sim.md): fractions as in session 7 (seeds 1-7: embedded 0.156, 0.209,
     0.226; HOOMD 0.139, 0.193, 0.211); stress embedded 0.132 / 0.023 / 0.005 / -0.001, HOOMD 0.123 / 0.036 / 0.011 /
     -0.004 (|difference| <= 1.2 standard errors). The HOOMD stress holds the contact force since session 8 (the
     authors' virial leaves it out; without it the start-up stress reads 0.03 instead of 0.11-0.18)."""
     got = {e: np.array([_boxshear_gel_breaks(e, s, tmp_path) for s in range(1, 7)]) for e in ENGINES}
-    print("boxshear gel, fraction broken at strain 0.5, 1, 3 and stress by window",
+    print("boxshear gel, fraction broken at strain 0.5, 1, 3, outer/inner at 3, stress by window",
           {e: v.round(4).tolist() for e, v in got.items()})
     a, b = got["embedded"], got["hoomd"]
     se = np.sqrt(a.var(axis=0, ddof=1) / len(a) + b.var(axis=0, ddof=1) / len(b))
     assert np.all(np.abs(a.mean(axis=0) - b.mean(axis=0)) <= 3 * se + 0.02), got
-    assert np.all(a[:, 3] > 0.05) and np.all(b[:, 3] > 0.05)  # the start-up stress (contact force included)
+    assert np.all(a[:, 5] > 0.05) and np.all(b[:, 5] > 0.05)  # the start-up stress (contact force included)
+    for v in (a, b):  # the failure is at the faces the box's images slide along, not in the bulk
+        assert v[:, 3].mean() > 3 * v[:, 4].mean(), got

@@ -172,13 +172,6 @@ def _threads(jobs):
     return max(1, (os.cpu_count() or 1) // jobs) if jobs > 1 else None
 
 
-def _simulate_all(runs, engine, progress, jobs, say):
-    """The simulations of ``runs`` = [(label, scene, run_dir)] alone (``jobs`` at a time): {label: trajectory}."""
-    threads = _threads(jobs)
-    return _in_pool([(label, _simulate, (scene.to_dict(), engine, str(run_dir), progress, threads))
-                     for label, scene, run_dir in runs], jobs, say)
-
-
 def reproduce(out, *, scale: str = "reduced", systems=("small", "bimodal", "large"), sim_seeds=(1, 2),
               cluster_seeds=(0, 1, 2), engine: str = "embedded", cluster_options: dict | None = None,
               scene_overrides: dict | None = None, jobs: int | None = None, progress: bool = False,

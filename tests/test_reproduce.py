@@ -61,12 +61,18 @@ def test_tiny_reproduction_end_to_end(tmp_path):
     pd.testing.assert_frame_equal(again.findings, r.findings)
 
 
+def _simulate_all(runs, engine, progress, jobs, say):
+    """The simulations of ``runs`` = [(label, scene, run_dir)] alone, through reproduce's pool: {label: trajectory}."""
+    from gelnet.reproduce import _in_pool, _simulate, _threads
+
+    return _in_pool([(label, _simulate, (scene.to_dict(), engine, str(run_dir), progress, _threads(jobs)))
+                     for label, scene, run_dir in runs], jobs, say)
+
+
 def test_parallel_simulations_equal_serial_ones(tmp_path):
     """jobs=2 runs the simulations in two spawned processes: the same trajectories bit for bit as jobs=1."""
     import gsd.hoomd
     import numpy as np
-
-    from gelnet.reproduce import _simulate_all
 
     tiny = {"system.L": 16.0, "protocol.equilibrate": 0.1, "protocol.gelate": 0.5, "protocol.shear.strain": 0.05,
             "output.frame_period": 200}
@@ -89,7 +95,6 @@ def test_a_dead_worker_says_what_to_do(tmp_path, monkeypatch):
     """A worker that dies (the classic cause: a script without a __main__ guard under spawn) is one clear error."""
     import concurrent.futures as cf
 
-    from gelnet.reproduce import _simulate_all
     from gelnet.sim.rundir import SimulationError
 
     class DeadPool:

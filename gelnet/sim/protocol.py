@@ -19,7 +19,8 @@ from ._kernels_meta import (
 from ._placement import random_placement
 from .scene import Scene
 
-__all__ = ["Stage", "stages", "build_system", "pair_table", "contact_stability", "initial_state", "place_solvent"]
+__all__ = ["Stage", "stages", "build_system", "pair_table", "contact_stability", "initial_state", "place_solvent",
+           "start_frame"]
 
 
 @dataclass(frozen=True)
@@ -143,7 +144,8 @@ def initial_state(scene: Scene, sysd: dict | None = None) -> tuple[np.ndarray, n
 
     Colloids by :func:`~gelnet.sim.random_placement` (``protocol.seed``), solvent beads on a jittered lattice
     (:func:`place_solvent`), then Maxwell-Boltzmann velocities at the scene's kT with the centre-of-mass
-    momentum removed, all from one random stream.
+    momentum removed, all from one random stream. With ``protocol.start`` the colloids come from that file
+    (:func:`start_frame`), with its velocities where it has them (the beads then carry the opposite momentum).
     """
     sysd = build_system(scene) if sysd is None else sysd
     rng = np.random.default_rng(scene.protocol.seed)
@@ -151,13 +153,70 @@ def initial_state(scene: Scene, sysd: dict | None = None) -> tuple[np.ndarray, n
     nc = sysd["n_colloids"]
     L = scene.system.L
     pos = np.empty((n, 3))
-    pos[:nc] = random_placement(L, sysd["radii"][:nc], min_gap=scene.system.min_gap, seed=rng)
+    start = None
+    if scene.protocol.start is not None:
+        start = start_frame(scene, sysd)
+        pos[:nc] = start.positions
+    else:
+        pos[:nc] = random_placement(L, sysd["radii"][:nc], min_gap=scene.system.min_gap, seed=rng)
     if n > nc:
         pos[nc:] = place_solvent(pos[:nc], sysd["radii"][:nc], n - nc, L, rng)
     m = sysd["mass"]
     vel = rng.standard_normal((n, 3)) * np.sqrt(scene.interactions.kT / m)[:, None]
+    if start is not None and start.velocities is not None:
+        # the colloids keep the file's velocities; the new beads (if any) take up the total momentum
+        vel[:nc] = start.velocities
+        if n > nc:
+            vel[nc:] -= (m[:, None] * vel).sum(axis=0) / m[nc:].sum()
+        return pos, vel
     vel -= (m[:, None] * vel).sum(axis=0) / m.sum()
     return pos, vel
+
+
+def start_frame(scene: Scene, sysd: dict | None = None):
+    """The colloids a run starts from when ``scene.protocol.start`` names a file: a :class:`gelnet.Frame` with the
+    scene's colloids, wrapped into its box, float64; errors say what does not match."""
+    from pathlib import Path
+
+    from .. import io
+    from ..errors import InvalidInputError
+
+    sysd = build_system(scene) if sysd is None else sysd
+    p = scene.protocol
+    where = f"protocol.start of scene {scene.name!r}"
+    path = Path(p.start)
+    if not path.is_file():
+        raise InvalidInputError(f"The {where} names {str(path)!r}, which is not a file. Give the path of a "
+                                "trajectory (e.g. a gelnet run's trajectory.gsd); a relative path is taken from the "
+                                f"current directory ({Path.cwd()}).")
+    with io.open(path) as t:
+        k = p.start_frame
+        if not -len(t) <= k < len(t):
+            raise InvalidInputError(f"The {where}: start_frame = {k}, but {path} has {len(t)} frames.")
+        fr = t[k]
+    nc = sysd["n_colloids"]
+    L = scene.system.L
+    radii = np.asarray(sysd["radii"][:nc], dtype=np.float64)
+    if fr.n_particles != nc:
+        raise InvalidInputError(
+            f"The {where}: frame {k} of {path} has {fr.n_particles} colloids, the scene {nc} "
+            f"({scene.system.n_small} small + {scene.system.n_large} large). Start from a trajectory of the same "
+            "system (same L, phi, large_fraction and radii).")
+    if fr.radii is None or not np.allclose(fr.radii, radii, rtol=1e-5, atol=1e-6):
+        raise InvalidInputError(
+            f"The {where}: the radii of frame {k} of {path} are not the scene's colloids in its order "
+            f"(small a = {scene.system.a_small:g} first, then large a = {scene.system.a_large:g}). Start from a "
+            "trajectory of the same system.")
+    b = fr.box
+    if not all(b.periodic) or any(abs(x) > 1e-9 for x in (b.xy, b.xz, b.yz)) or not np.allclose(
+            [b.Lx, b.Ly, b.Lz], L, rtol=1e-6):
+        raise InvalidInputError(
+            f"The {where}: frame {k} of {path} is in {b!r}, not the scene's periodic cube of side L = {L:g} "
+            "(a sheared frame cannot be a start: its tilt is not zero).")
+    x = np.asarray(fr.positions, dtype=np.float64)
+    x = x - L * np.floor(x / L + 0.5)
+    v = None if fr.velocities is None else np.asarray(fr.velocities, dtype=np.float64)
+    return fr.replace(positions=x, velocities=v)
 
 
 def place_solvent(colloid_pos, colloid_radii, n, L, rng):

@@ -13,6 +13,7 @@ import hashlib
 import json
 import math
 import numbers
+import os
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -199,7 +200,8 @@ class Interactions:
 
 
 #: (section, subsection) -> {field: default} of fields added after the first release (not hashed at their default)
-_LATER_FIELDS = {("protocol", "shear"): {"relax": 0.0, "deformer": "lees-edwards"}}
+_LATER_FIELDS = {("protocol", "shear"): {"relax": 0.0, "deformer": "lees-edwards"},
+                 ("protocol", None): {"start": None, "start_frame": -1}}
 #: How the flow enters a shear stage (:class:`Shear`).
 DEFORMERS = ("lees-edwards", "boxshear")
 
@@ -271,9 +273,19 @@ class Protocol:
     dt : float
         Timestep (1e-3; see docs/sim.md for why the contact repulsion needs it).
     equilibrate, gelate : float
-        Durations of the two first stages.
+        Durations of the two first stages (0: the stage is skipped, as when continuing from ``start``).
     quench : Quench or None
     shear : Shear or None
+    start : str or None
+        Start from a trajectory instead of placing the colloids: the colloids' positions (and velocities, where
+        the file has them) come from frame ``start_frame`` of this file (any format :func:`gelnet.io.open` reads;
+        solvent beads in it are ignored), which must hold the scene's colloids in its order (same count and radii:
+        a gelnet trajectory of the same system) in the scene's cubic box. An explicit scene places its solvent
+        beads around them (:func:`~gelnet.sim.protocol.place_solvent`). With ``equilibrate = gelate = 0`` the
+        run continues the gel: e.g. solvate an implicit gel and shear it in explicit solvent, or age it further.
+        A relative path is taken from the current directory.
+    start_frame : int
+        Frame index of ``start`` (-1, the last, by default).
     """
 
     seed: int = 0
@@ -282,6 +294,8 @@ class Protocol:
     gelate: float = 100.0
     quench: Quench | None = None
     shear: Shear | None = None
+    start: str | None = None
+    start_frame: int = -1
 
     def __post_init__(self):
         o = "Protocol"
@@ -297,6 +311,13 @@ class Protocol:
             raise InvalidInputError(f"The 'quench' parameter of Protocol must be a Quench or None. Got {self.quench!r}.")
         if self.shear is not None and not isinstance(self.shear, Shear):
             raise InvalidInputError(f"The 'shear' parameter of Protocol must be a Shear or None. Got {self.shear!r}.")
+        if self.start is not None:
+            if isinstance(self.start, os.PathLike):
+                object.__setattr__(self, "start", os.fspath(self.start))
+            if not isinstance(self.start, str) or not self.start:
+                raise InvalidInputError(
+                    f"The 'start' parameter of Protocol must be a file path or None. Got {self.start!r} instead.")
+        object.__setattr__(self, "start_frame", check_int(self.start_frame, "start_frame", o))
 
 
 @dataclass(frozen=True)

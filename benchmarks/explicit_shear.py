@@ -1,21 +1,27 @@
-"""The shipped demo gel sheared in explicit CM-DPD solvent at the paper's Mason number (issue 14, measured).
+"""A gel aged in implicit solvent, solvated and sheared in explicit CM-DPD solvent at the paper's Mason number (issue 14).
 
-The demo gel (``gelnet.datasets.demo_gel()``: 1,990 colloids aged in implicit solvent, t = 302) is solvated with
-rho = 3 DPD beads (``gelnet.sim.protocol.place_solvent``: 177,817 at L = 42), relaxed ``--relax`` time units at
-kappa a = 10 (a bath on the beads alone for the first ``--bath`` of them removes the insertion heat), then sheared
-with DPD (and lubrication) alone to ``--strain`` at ``--mason`` (Lees-Edwards, or the authors' ``--deformer
-boxshear``): the paper's protocol for the yielding figures, on the embedded engine. The trajectory (colloids and
-beads) goes to ``--out``; ``gelnet analyze OUT/trajectory.gsd --reference K`` (K: the last frame before the shear)
-gives the findings' yielding rows.
+The paper's yielding protocol on gelnet's engines, through ``protocol.start`` (docs/sim.md, "Starting from a
+trajectory"): the colloids of an aged implicit gel are taken as they are, rho = 3 DPD beads are placed around them,
+``--relax`` time units at kappa a = 10 without flow (the DPD thermostat removes the insertion heat), then shear to
+``--strain`` at ``--mason`` (Lees-Edwards, or the authors' ``--deformer boxshear``) with DPD and lubrication.
 
-    python benchmarks/explicit_shear.py --out /tmp/explicit-shear        # ~10-20 min on 2 cores
+``--gel demo``: the shipped demo gel (1,990 colloids, L = 42: ~180,000 particles; ~30 min on 2 cores).
+``--gel small``: the L = 20 gel of the engines' sheared-gel test (215 colloids, t = 200, made on the embedded engine
+with ``--seed``), so that ``--engine embedded`` and ``--engine hoomd`` shear the same gel (~2 and ~5 min).
 
-Measured numbers: docs/sim.md ("The demo gel sheared in explicit solvent").
+    python benchmarks/explicit_shear.py --gel small --engine hoomd --seed 1 --out /tmp/xs
+    python benchmarks/explicit_shear.py --gel demo --out /tmp/xs-demo
+
+Prints the fraction of the shear's starting bonds (h <= 0.05) broken (h > 3/kappa) at strains 0.5, 1, 3, the same at 3
+in sixths of the box along y, the stress over strain windows and the colloids' and beads' temperatures, and writes
+them to OUT/summary.json. ``gelnet analyze OUT/shear/trajectory.gsd --reference K`` (K: the last frame before the
+shear) gives the findings' yielding rows. Measured numbers: docs/sim.md ("Explicit solvent").
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import time
 from pathlib import Path
 
@@ -24,92 +30,82 @@ import numpy as np
 
 import gelnet
 import gelnet.sim as gs
-from gelnet.sim.engines.embedded import EmbeddedRun
-from gelnet.sim.protocol import place_solvent
-from gelnet.sim.rundir import open_gsd
+from gelnet.topology import contact_network
+
+WINDOWS = ((0.0, 0.1), (0.1, 0.5), (0.5, 1.0), (1.0, 2.0), (2.0, 3.0))
 
 
-def explicit_scene(*, strain, mason, relax, deformer, lubrication):
-    return gs.load_scene("demo").replace(**{
-        "fidelity": "explicit", "system.solvent": True, "interactions.dpd": True,
-        "interactions.lubrication": lubrication,
+def small_gel(seed: int, out: Path) -> tuple[gs.Scene, Path]:
+    sc = gs.Scene.from_dict({"name": "xs-gel", "system": {"L": 20.0},
+                             "protocol": {"seed": seed, "equilibrate": 0.2, "gelate": 200.0},
+                             "output": {"frame_period": 100000, "log_period": 100000, "checkpoint_period": 10**7}})
+    return sc, gs.run(sc, engine="embedded", out=out / "gel", resume=True).trajectory
+
+
+def shear_scene(base: gs.Scene, start: Path, *, strain, mason, relax, deformer, lubrication) -> gs.Scene:
+    return base.replace(**{
+        "name": base.name + "-explicit-shear", "fidelity": "explicit", "system.solvent": True,
+        "interactions.dpd": True, "interactions.lubrication": lubrication,
+        "protocol.start": str(start), "protocol.equilibrate": 0.0, "protocol.gelate": 0.0,
         "protocol.shear": {"strain": strain, "mason": mason, "kappa": 10.0, "relax": relax, "deformer": deformer},
-        "output.shear_frame_period": 40, "output.shear_log_period": 8,
-        "output.frame_period": 500, "output.log_period": 50, "output.checkpoint_period": 10**9})
+        "output.frame_period": 500, "output.log_period": 50, "output.checkpoint_period": 1000,
+        "output.shear_frame_period": 40, "output.shear_log_period": 8})
 
 
-def run(out: Path, *, strain=3.0, mason=5.9, relax=2.0, bath=1.0, deformer="lees-edwards", lubrication=True,
-        seed=7) -> Path:
-    sc = explicit_scene(strain=strain, mason=mason, relax=relax, deformer=deformer, lubrication=lubrication)
-    out.mkdir(parents=True, exist_ok=True)
-    r = EmbeddedRun(sc, out, progress=True)
-    f = gsd.hoomd.open(gelnet.datasets.demo_gel(as_path=True))[0]
-    nc = r.sysd["n_colloids"]
-    if int(f.particles.N) != nc:
-        raise SystemExit(f"the demo gel has {f.particles.N} colloids, the scene {nc}")
-    rng = np.random.default_rng(seed)
-    pos = np.empty((r.n, 3))
-    pos[:nc] = f.particles.position
-    pos[nc:] = place_solvent(pos[:nc], r.sysd["radii"][:nc], r.n - nc, sc.system.L, rng)
-    m = r.sysd["mass"]
-    vel = rng.standard_normal((r.n, 3)) * np.sqrt(sc.interactions.kT / m)[:, None]
-    vel[:nc] = f.particles.velocity
-    vel[nc:] -= (m[nc:, None] * vel[nc:]).sum(axis=0) / m[nc:].sum()
-    r.pos, r.vel = pos, vel
-    r.force = np.zeros_like(pos)
-    r.image = np.zeros((r.n, 3), np.int64)
-    r.disp = np.zeros((r.n, 3))
-    names = [s.name for s in r.stages]
-    gi = names.index("gelate")
-    g = r.stages[gi]
-    # the demo run's equilibrate + gelate ended at step 302,000: continue its step count
-    r.stages[gi] = gs.Stage("gelate", int(f.configuration.step) - r.stages[0].n_steps, g.kT, g.D0, g.kappa, g.rate)
-    r.step = int(f.configuration.step)
-    r.stage_index = gi + 1
-    print("particles", r.n, "colloids", nc, "stages", [(s.name, s.n_steps) for s in r.stages[gi + 1:]], flush=True)
-    r.gsd = open_gsd(out / sc.output.gsd, "w")
-    r.log = open_gsd(out / sc.output.log, "w")
-    sc.write(out / "scene.toml")
-    nbath = int(round(bath / sc.protocol.dt))
-    start = r.step
-    enter, advance = r.enter_stage, r.advance
-
-    def enter_stage():
-        enter()
-        if r.stages[r.stage_index].name == "relax":
-            z = np.zeros(r.n)
-            z[nc:] = 10.0 * m[nc:]  # a bath on the beads only, for the first `bath` time units
-            r.zeta = z
-
-    def advance_(n):  # the loop advances to the next output (every 50 steps here): the bath ends on one
-        advance(n)
-        if r.stages[r.stage_index].name == "relax" and r.step - start >= nbath and r.zeta.any():
-            r.zeta = np.zeros(r.n)
-
-    r.enter_stage, r.advance = enter_stage, advance_
-    t0 = time.perf_counter()
-    r.enter_stage()
-    r.write_frame()
-    r.write_log()
-    r.loop(entered=True)
-    r.log.close()
-    r.gsd.close()
-    print(f"wall {time.perf_counter() - t0:.0f} s", flush=True)
-    return out / sc.output.gsd
+def measure(traj: Path, log: Path) -> dict:
+    with gsd.hoomd.open(str(traj)) as f:
+        strain = np.array([float(x.log["gelnet/strain"][0]) for x in f])
+    tr = gelnet.io.open(traj)
+    q = int(np.flatnonzero(strain <= 1e-9)[-1])
+    f0 = tr[q]
+    net = contact_network(f0, delta=0.05)
+    L = f0.box.Ly
+    mid = f0.positions[net.i, 1] + 0.5 * f0.box.minimum_image(f0.positions[net.j] - f0.positions[net.i])[:, 1]
+    sixth = np.clip((((mid + L / 2) % L) / L * 6).astype(int), 0, 5)
+    out = {"quiescent_frame": q, "bonds": int(net.n_bonds)}
+    for target in (0.5, 1.0, 3.0):
+        fr = tr[int(np.argmin(np.abs(strain - target)))]
+        d = fr.box.minimum_image(fr.positions[net.j] - fr.positions[net.i])
+        broken = np.linalg.norm(d, axis=1) - fr.radii[net.i] - fr.radii[net.j] > 0.3
+        out[f"broken_{target:g}"] = float(broken.mean())
+    out["broken_3_by_sixth"] = [float(broken[sixth == s].mean()) for s in range(6)]
+    with gsd.hoomd.open(str(log)) as f:
+        rows = [(float(x.log["gelnet/strain"][0]), float(x.log["gelnet/shear_stress"][0]),
+                 float(x.log["md/compute/ThermodynamicQuantities/kinetic_temperature"][0]), int(x.log["gelnet/stage"][0]))
+                for x in f]
+    g, sxy, T, stage = map(np.array, zip(*rows))
+    shear = stage == stage.max()
+    out["stress"] = {f"{lo:g}-{hi:g}": float(sxy[shear & (g > lo) & (g <= hi + 1e-9)].mean()) for lo, hi in WINDOWS}
+    out["temperature"] = {f"{lo:g}-{hi:g}": float(T[shear & (g > lo) & (g <= hi + 1e-9)].mean()) for lo, hi in WINDOWS}
+    return out
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--gel", choices=("demo", "small"), default="small")
+    ap.add_argument("--engine", default="embedded", choices=("embedded", "hoomd"))
+    ap.add_argument("--seed", type=int, default=1, help="the small gel's simulation seed")
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--strain", type=float, default=3.0)
     ap.add_argument("--mason", type=float, default=5.9)
     ap.add_argument("--relax", type=float, default=2.0)
-    ap.add_argument("--bath", type=float, default=1.0)
     ap.add_argument("--deformer", default="lees-edwards", choices=gs.scene.DEFORMERS)
     ap.add_argument("--no-lubrication", action="store_true")
     a = ap.parse_args(argv)
-    run(a.out, strain=a.strain, mason=a.mason, relax=a.relax, bath=a.bath, deformer=a.deformer,
-        lubrication=not a.no_lubrication)
+    a.out.mkdir(parents=True, exist_ok=True)
+    if a.gel == "demo":
+        base, start = gs.load_scene("demo"), Path(gelnet.datasets.demo_gel(as_path=True))
+    else:
+        base, start = small_gel(a.seed, a.out)
+    sc = shear_scene(base, start, strain=a.strain, mason=a.mason, relax=a.relax, deformer=a.deformer,
+                     lubrication=not a.no_lubrication)
+    t0 = time.perf_counter()
+    res = gs.run(sc, engine=a.engine, out=a.out / f"shear-{a.engine}", resume=True, progress=True)
+    wall = time.perf_counter() - t0
+    out = {"gel": a.gel, "engine": a.engine, "seed": a.seed, "deformer": a.deformer, "mason": a.mason,
+           "particles": res.n_particles, "wall_s": wall, **measure(res.trajectory, res.log)}
+    (a.out / f"summary-{a.engine}.json").write_text(json.dumps(out, indent=1))
+    print(json.dumps(out, indent=1))
 
 
 if __name__ == "__main__":

@@ -75,8 +75,13 @@ def measure(traj: Path, log: Path) -> dict:
                 for x in f]
     g, sxy, T, stage = map(np.array, zip(*rows))
     shear = stage == stage.max()
-    out["stress"] = {f"{lo:g}-{hi:g}": float(sxy[shear & (g > lo) & (g <= hi + 1e-9)].mean()) for lo, hi in WINDOWS}
-    out["temperature"] = {f"{lo:g}-{hi:g}": float(T[shear & (g > lo) & (g <= hi + 1e-9)].mean()) for lo, hi in WINDOWS}
+
+    def window_means(x):  # windows beyond the run's strain are NaN
+        sel = [shear & (g > lo) & (g <= hi + 1e-9) for lo, hi in WINDOWS]
+        return {f"{lo:g}-{hi:g}": float(x[m].mean()) if m.any() else float("nan") for (lo, hi), m in zip(WINDOWS, sel)}
+
+    out["stress"] = window_means(sxy)
+    out["temperature"] = window_means(T)
     return out
 
 

@@ -347,3 +347,29 @@ def test_boxshear_gel_breaks_alike_on_both_engines(tmp_path):
     assert np.all(a[:, 5] > 0.05) and np.all(b[:, 5] > 0.05)  # the start-up stress (contact force included)
     for v in (a, b):  # the failure is at the faces the box's images slide along, not in the bulk
         assert v[:, 3].mean() > 3 * v[:, 4].mean(), got
+
+
+@pytest.mark.slow
+def test_explicit_shear_of_a_solvated_gel_same_on_both_engines(tmp_path):
+    """The paper's yielding stage in explicit solvent (``protocol.start``): one L = 20 implicit gel, solvated with
+    rho = 3 beads, relaxed 0.5 at kappa a = 10, sheared at Mn 5.9 to strain 0.5 with the authors' BoxShear on their
+    build and emulated. Same gel, independent noise: the fraction of bonds broken and the solvent temperature agree.
+    Measured (session 8, strain 3, benchmarks/explicit_shear.py): broken 0.25 / 0.43 / 0.68 (HOOMD) vs 0.24 / 0.38 /
+    0.66 (embedded) at strains 0.5 / 1 / 3; docs/sim.md."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
+    from explicit_shear import measure, shear_scene, small_gel
+
+    base, gel = small_gel(1, tmp_path)
+    got = {}
+    for e in ENGINES:
+        sc = shear_scene(base, gel, strain=0.5, mason=5.9, relax=0.5, deformer="boxshear", lubrication=True)
+        res = gs.run(sc, engine=e, out=tmp_path / e)
+        got[e] = measure(res.trajectory, res.log)
+    print("explicit shear, broken at 0.5 and T", {e: (v["broken_0.5"], v["temperature"]) for e, v in got.items()})
+    a, b = got["embedded"], got["hoomd"]
+    assert 0.05 < a["broken_0.5"] < 0.5 and abs(a["broken_0.5"] - b["broken_0.5"]) < 0.08, got
+    Ta, Tb = a["temperature"]["0.1-0.5"], b["temperature"]["0.1-0.5"]
+    assert Ta > 0.5 and Tb > 0.5 and abs(Ta / Tb - 1) < 0.3, got  # BoxShear heats the solvent to ~10-20 kT

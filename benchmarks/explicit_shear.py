@@ -8,6 +8,8 @@ trajectory"): the colloids of an aged implicit gel are taken as they are, rho = 
 ``--gel demo``: the shipped demo gel (1,990 colloids, L = 42: ~180,000 particles; ~30 min on 2 cores).
 ``--gel small``: the L = 20 gel of the engines' sheared-gel test (215 colloids, t = 200, made on the embedded engine
 with ``--seed``), so that ``--engine embedded`` and ``--engine hoomd`` shear the same gel (~2 and ~5 min).
+``--gel PATH``: any gelnet run's trajectory (its scene.toml beside it), frame ``--frame`` (default: the last one
+before a shear), e.g. an aged reduced gel of ``gelnet reproduce``.
 
     python benchmarks/explicit_shear.py --gel small --engine hoomd --seed 1 --out /tmp/xs
     python benchmarks/explicit_shear.py --gel demo --out /tmp/xs-demo
@@ -87,7 +89,8 @@ def measure(traj: Path, log: Path) -> dict:
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--gel", choices=("demo", "small"), default="small")
+    ap.add_argument("--gel", default="small", help="demo, small, or a gelnet run's trajectory")
+    ap.add_argument("--frame", type=int, default=None, help="with --gel PATH: the frame to start from")
     ap.add_argument("--engine", default="embedded", choices=("embedded", "hoomd"))
     ap.add_argument("--seed", type=int, default=1, help="the small gel's simulation seed")
     ap.add_argument("--out", type=Path, required=True)
@@ -98,12 +101,22 @@ def main(argv=None):
     ap.add_argument("--no-lubrication", action="store_true")
     a = ap.parse_args(argv)
     a.out.mkdir(parents=True, exist_ok=True)
+    frame = -1
     if a.gel == "demo":
         base, start = gs.load_scene("demo"), Path(gelnet.datasets.demo_gel(as_path=True))
-    else:
+    elif a.gel == "small":
         base, start = small_gel(a.seed, a.out)
+    else:
+        start = Path(a.gel)
+        base = gs.load_scene(start.parent / "scene.toml").replace(**{"protocol.shear": None, "protocol.quench": None})
+        if a.frame is not None:
+            frame = a.frame
+        else:  # the last frame before any shear
+            with gsd.hoomd.open(str(start)) as f:
+                strain = [float(x.log["gelnet/strain"][0]) if "gelnet/strain" in x.log else 0.0 for x in f]
+            frame = int(np.flatnonzero(np.asarray(strain) <= 1e-9)[-1])
     sc = shear_scene(base, start, strain=a.strain, mason=a.mason, relax=a.relax, deformer=a.deformer,
-                     lubrication=not a.no_lubrication)
+                     lubrication=not a.no_lubrication).replace(**{"protocol.start_frame": frame})
     t0 = time.perf_counter()
     res = gs.run(sc, engine=a.engine, out=a.out / f"shear-{a.engine}", resume=True, progress=True)
     wall = time.perf_counter() - t0

@@ -349,6 +349,10 @@ def test_boxshear_gel_breaks_alike_on_both_engines(tmp_path):
         assert v[:, 3].mean() > 3 * v[:, 4].mean(), got
 
 
+def _run_files(res):
+    return res.trajectory, res.log
+
+
 @pytest.mark.slow
 def test_explicit_shear_of_a_solvated_gel_same_on_both_engines(tmp_path):
     """The paper's yielding stage in explicit solvent (``protocol.start``): one L = 20 implicit gel, solvated with
@@ -364,10 +368,10 @@ def test_explicit_shear_of_a_solvated_gel_same_on_both_engines(tmp_path):
 
     base, gel = small_gel(1, tmp_path)
     got = {}
-    for e in ENGINES:
-        sc = shear_scene(base, gel, strain=0.5, mason=5.9, relax=0.5, deformer="boxshear", lubrication=True)
-        res = gs.run(sc, engine=e, out=tmp_path / e)
-        got[e] = measure(res.trajectory, res.log)
+    sc = shear_scene(base, gel, strain=0.5, mason=5.9, relax=0.5, deformer="boxshear", lubrication=True)
+    got["embedded"] = measure(*_run_files(gs.run(sc, engine="embedded", out=tmp_path / "embedded")))
+    with pytest.warns(gelnet.errors.GelnetWarning, match="fluctuation-dissipation"):  # their lubrication noise
+        got["hoomd"] = measure(*_run_files(gs.run(sc, engine="hoomd", out=tmp_path / "hoomd")))
     print("explicit shear, broken at 0.5 and T", {e: (v["broken_0.5"], v["temperature"]) for e, v in got.items()})
     a, b = got["embedded"], got["hoomd"]
     assert 0.05 < a["broken_0.5"] < 0.5 and abs(a["broken_0.5"] - b["broken_0.5"]) < 0.08, got

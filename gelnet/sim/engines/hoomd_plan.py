@@ -38,8 +38,9 @@ AUTHORS_NOTE = (
     "authors' DPDMorse (measured on their build 9ba0ee7): one surface cutoff rcut per pair for every term (so "
     "Morse reaches the lubrication/DPD range, not 6/kappa); at h <= 0 only the contact force acts (no Morse, drag, "
     "lubrication or noise); the random force of a lubricated pair is sqrt(2 kT (gamma + mu) / dt) w theta, not "
-    "sqrt(2 kT (gamma w^2 + mu) / dt) theta, which breaks fluctuation-dissipation; the virial omits the contact "
-    "and random forces."
+    "sqrt(2 kT (gamma w^2 + mu) / dt) theta, which breaks fluctuation-dissipation; its virial omits the contact "
+    "and random forces (gelnet adds the contact virial back to the logged stress; the random one, of zero mean, "
+    "stays out)."
 )
 BOXSHEAR_NOTE = (
     "the authors' BoxShear (measured) tilts the box and flips xy -> xy - 1 at +1/2 but does not remap velocities "

@@ -359,7 +359,8 @@ def test_explicit_shear_of_a_solvated_gel_same_on_both_engines(tmp_path):
     rho = 3 beads, relaxed 0.5 at kappa a = 10, sheared at Mn 5.9 to strain 0.5 with the authors' BoxShear on their
     build and emulated. Same gel, independent noise: the fraction of bonds broken and the solvent temperature agree.
     Measured (session 8, strain 3, benchmarks/explicit_shear.py): broken 0.25 / 0.43 / 0.68 (HOOMD) vs 0.24 / 0.38 /
-    0.66 (embedded) at strains 0.5 / 1 / 3; docs/sim.md."""
+    0.66 (embedded) at strains 0.5 / 1 / 3; docs/sim.md. This test's run: broken 0.23 (embedded) vs 0.28 (HOOMD), the
+    temperature over strain 0.1-0.5 1.22 vs 1.28 (kT = 0.1); 500 s."""
     import sys
     from pathlib import Path
 

@@ -304,3 +304,38 @@ def test_age_of_a_trajectory_file_is_cached(tmp_path, monkeypatch):
     gelnet.io.write_gsd(path, frames[:4])
     with pytest.raises(AssertionError, match="recomputed"):
         gelnet.analyze(path, frame=3, **opts)
+
+
+def test_age_of_a_run_continued_from_another(tmp_path):
+    """A run started from another trajectory (protocol.start) continues that gel: its percolation time is the
+    source's and its age the source's at the start frame plus its own time. A trajectory that percolates from its
+    first frame on has no percolation time of its own: the age is unknown (None and a note), not infinite."""
+    import gelnet.sim as gs
+    from helpers import lattice
+
+    sc = lattice(3)
+    scattered = sc.replace(positions=sc.positions * 1.5 % 10 - 5)
+    src = tmp_path / "src"
+    src.mkdir()
+    frames = [f.replace(time=10.0 * k + 5.0) for k, f in enumerate([scattered, scattered, sc, sc, sc])]
+    gelnet.io.write_gsd(src / "trajectory.gsd", frames)
+    gs.load_scene("demo").replace(**{"protocol.equilibrate": 5.0}).write(src / "scene.toml")
+    opts = dict(classes=("tetrahedra",), mechanics=False, cache=False, delta=0.01)
+    a = gelnet.analyze(src / "trajectory.gsd", **opts)
+    assert a.age["percolation_time"] == 20.0 and a.age["age"] == 40.0  # percolates at t = 25, 20 after 5
+
+    cont = tmp_path / "cont"
+    cont.mkdir()
+    gelnet.io.write_gsd(cont / "trajectory.gsd", [sc.replace(time=10.0 * k) for k in range(3)])
+    # no scene beside it: it percolates from its first frame, so its own percolation time is unknown
+    b = gelnet.analyze(cont / "trajectory.gsd", **opts)
+    assert b.age is None and any("percolates from the trajectory's first frame" in n for n in b.notes)
+    gs.load_scene("demo").replace(**{"protocol.start": str(src / "trajectory.gsd"), "protocol.start_frame": 3,
+                                     "protocol.equilibrate": 0.0, "protocol.gelate": 30.0}).write(cont / "scene.toml")
+    c = gelnet.analyze(cont / "trajectory.gsd", **opts)
+    # the source's age at its frame 3 (t = 35: 30 after 5) plus this run's 20
+    assert c.age["percolation_time"] == 20.0 and c.age["age"] == 50.0 and c.age["age_over_percolation"] == 2.5
+    assert "protocol.start" in c.age["origin_from"]
+    (src / "trajectory.gsd").unlink()
+    d = gelnet.analyze(cont / "trajectory.gsd", **opts)
+    assert d.age is None and any("is not there" in n for n in d.notes)

@@ -548,28 +548,65 @@ def _scene_file(source):
     return None
 
 
-def _gel_age(source, src, k, delta, notes):
-    """Age of the gel at frame k in units of its percolation time (frames 0..k), or None if it has not percolated."""
+def _gel_age(source, src, k, delta, notes, depth=0):
+    """Age of the gel at frame k in units of its percolation time (frames 0..k), or None if it is not known (the gel
+    has not percolated, or percolates from the first frame on: its percolation time is not in this trajectory).
+
+    A run that started from another trajectory (``protocol.start`` in the scene beside it) continues that gel: its
+    percolation time is the source's and its age the source's at the start frame plus this run's time."""
     from ..topology import percolation_time
 
-    origin, why = None, "the first frame's time"
+    origin, why, start = None, "the first frame's time", None
     scene_file = _scene_file(source)
     if scene_file is not None:
         try:
             from ..sim import Scene
 
-            origin = float(Scene.from_toml(scene_file).protocol.equilibrate)
+            protocol = Scene.from_toml(scene_file).protocol
+            origin = float(protocol.equilibrate)
             why = f"the end of equilibration in {scene_file}"
+            start = protocol if protocol.start is not None else None
         except Exception as exc:  # a damaged or foreign scene file: say so and fall back
             notes.append(f"age: {scene_file} could not be read ({exc}); time counted from the first frame")
+    if start is not None:
+        return _continued_age(start, src, k, delta, notes, depth)
     p = percolation_time(src, delta=delta, stop=k + 1, origin=origin)
     t = float(p.table["time"].iloc[-1]) - p.origin
     if not p.found:
         notes.append(f"age: the trajectory does not percolate (3-D) up to frame {k} (age {t:g} from {why})")
         return None
+    if p.time <= 0 or int(p.table["dimension"].iloc[0]) == 3:
+        notes.append(f"age: the gel percolates from the trajectory's first frame on, so its percolation time is not in "
+                     f"this trajectory and its age in units of it is unknown (time {t:g} from {why})")
+        return None
     return {"percolation_time": p.time, "stable_time": p.stable_time, "origin": p.origin, "origin_from": why,
-            "age": t, "age_over_percolation": t / p.time if p.time > 0 else float("inf"),
-            "frames": int(len(p.table))}
+            "age": t, "age_over_percolation": t / p.time, "frames": int(len(p.table))}
+
+
+def _continued_age(protocol, src, k, delta, notes, depth):
+    """:func:`_gel_age` of a run started from ``protocol.start``: the source's age at its frame plus this run's time."""
+    from pathlib import Path
+
+    from .. import io
+    from ..topology import percolation_time
+
+    path = Path(protocol.start)
+    if depth > 8 or not path.is_file():
+        notes.append(f"age: the run started from {path} (protocol.start), which "
+                     + ("continues a chain too long to follow" if depth > 8 else "is not there")
+                     + "; the gel's age is unknown")
+        return None
+    with io.open(path) as t:
+        ks = protocol.start_frame % len(t)
+        base = _gel_age(path, t, ks, delta, notes, depth + 1)
+    if base is None:
+        return None
+    p = percolation_time(src, delta=delta, stop=k + 1, origin=0.0)
+    here = float(p.table["time"].iloc[-1]) - float(p.table["time"].iloc[0])
+    age = base["age"] + here
+    return {"percolation_time": base["percolation_time"], "stable_time": base["stable_time"], "origin": base["origin"],
+            "origin_from": f"{base['origin_from']}, continued from frame {ks} of {path} (protocol.start)",
+            "age": age, "age_over_percolation": age / base["percolation_time"], "frames": base["frames"] + int(k) + 1}
 
 
 def _scene_break_threshold(source, delta):

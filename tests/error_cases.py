@@ -287,6 +287,15 @@ def _cli_directory_input(tmp):
     return ["info", str(tmp / "run")]
 
 
+def _start_of_another_system(tmp):
+    import gelnet.sim as gs
+    from gelnet.sim.protocol import initial_state
+
+    path = gelnet.io.write_gsd(tmp / "other.gsd", [small_frame()]) or tmp / "other.gsd"
+    sc = gs.load_scene("demo").replace(**{"protocol.start": str(path)})
+    return lambda: initial_state(sc)
+
+
 CASES = [
     Case("tables", "0-byte CSV", _empty_csv, E.EmptyNetworkError),
     Case("tables", "CSV holding only `#` comment lines", _comments_only_csv, E.EmptyNetworkError),
@@ -326,6 +335,8 @@ CASES = [
     Case("CLI", "`gelnet report --out FILE` (an existing file)", _cli_report_out_file, E.OutputError, kind="cli"),
     Case("CLI", "`gelnet demo --out FILE` (an existing file)", _cli_demo_out_file, E.OutputError, kind="cli"),
     Case("CLI", "`gelnet info DIR`", _cli_directory_input, E.NotAFileError, kind="cli"),
+    Case("simulation", "`protocol.start` naming a trajectory of another system", _start_of_another_system,
+         E.InvalidInputError),
 ]
 
 

@@ -339,3 +339,29 @@ def test_age_of_a_run_continued_from_another(tmp_path):
     (src / "trajectory.gsd").unlink()
     d = gelnet.analyze(cont / "trajectory.gsd", **opts)
     assert d.age is None and any("is not there" in n for n in d.notes)
+
+
+def test_age_of_a_continued_run_follows_its_source_in_the_cache(tmp_path):
+    """The cached age of a continued run is keyed by its source's content too: a rewritten source is seen."""
+    import gelnet.sim as gs
+    from helpers import lattice
+
+    sc = lattice(3)
+    scattered = sc.replace(positions=sc.positions * 1.5 % 10 - 5)
+    src, cont = tmp_path / "src", tmp_path / "cont"
+    src.mkdir()
+    cont.mkdir()
+    gelnet.io.write_gsd(src / "trajectory.gsd", [f.replace(time=10.0 * k + 5.0) for k, f in
+                                                 enumerate([scattered, scattered, sc, sc, sc])])
+    gs.load_scene("demo").replace(**{"protocol.equilibrate": 5.0}).write(src / "scene.toml")
+    gelnet.io.write_gsd(cont / "trajectory.gsd", [sc.replace(time=10.0 * k) for k in range(3)])
+    gs.load_scene("demo").replace(**{"protocol.start": str(src / "trajectory.gsd"), "protocol.equilibrate": 0.0,
+                                     "protocol.gelate": 30.0}).write(cont / "scene.toml")
+    opts = dict(classes=("tetrahedra",), mechanics=False, cache=tmp_path / "cache", delta=0.01)
+    assert gelnet.analyze(cont / "trajectory.gsd", **opts).age["age"] == 60.0  # 40 at the source's end + 20
+    # the source rewritten: it now percolates one frame later (t = 35), so the continued gel is younger
+    gelnet.io.write_gsd(src / "trajectory.gsd", [f.replace(time=10.0 * k + 5.0) for k, f in
+                                                 enumerate([scattered, scattered, scattered, sc, sc])])
+    again = gelnet.analyze(cont / "trajectory.gsd", **opts)
+    assert again.age["percolation_time"] == 30.0 and again.age["age"] == 60.0
+    assert again.age["age_over_percolation"] == 2.0

@@ -89,7 +89,8 @@ class _AgeValue(Stage):
 
         scene_file = _scene_file(ctx.source)
         return ctx.file_digest, {"k": int(k), "delta": ctx.delta,
-                                 "scene": None if scene_file is None else file_digest(scene_file)}
+                                 "scene": None if scene_file is None else file_digest(scene_file),
+                                 "start": _start_digests(scene_file)}
 
     def valid(self, a, ctx, k):
         return "age" in a and "notes" in a
@@ -107,6 +108,24 @@ class _AgeValue(Stage):
 
 
 _AGE = _AgeValue()
+
+
+def _start_digests(scene_file, depth=0):
+    """Digests of the trajectories a continued run started from (``protocol.start``, followed back), [] for none:
+    the age of a continued run depends on them (:func:`_continued_age`)."""
+    from .._cache import file_digest
+
+    if scene_file is None or depth > 8:
+        return []
+    try:
+        from ..sim import Scene
+
+        start = Scene.from_toml(scene_file).protocol.start
+    except Exception:  # a damaged or foreign scene file: _gel_age notes it
+        return []
+    if start is None or not Path(start).is_file():
+        return [None] if start is not None else []
+    return [file_digest(Path(start))] + _start_digests(_scene_file(Path(start)), depth + 1)
 
 
 @dataclass(frozen=True)

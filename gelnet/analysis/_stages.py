@@ -575,7 +575,7 @@ def _gel_age(source, src, k, delta, notes, depth=0):
     percolation time is the source's and its age the source's at the start frame plus this run's time."""
     from ..topology import percolation_time
 
-    origin, why, start = None, "the first frame's time", None
+    origin, why, continued = None, "the first frame's time", None
     scene_file = _scene_file(source)
     if scene_file is not None:
         try:
@@ -584,11 +584,11 @@ def _gel_age(source, src, k, delta, notes, depth=0):
             protocol = Scene.from_toml(scene_file).protocol
             origin = float(protocol.equilibrate)
             why = f"the end of equilibration in {scene_file}"
-            start = protocol if protocol.start is not None else None
+            continued = protocol if protocol.start is not None else None
         except Exception as exc:  # a damaged or foreign scene file: say so and fall back
             notes.append(f"age: {scene_file} could not be read ({exc}); time counted from the first frame")
-    if start is not None:
-        return _continued_age(start, src, k, delta, notes, depth)
+    if continued is not None:
+        return _continued_age(continued, src, k, delta, notes, depth)
     p = percolation_time(src, delta=delta, stop=k + 1, origin=origin)
     t = float(p.table["time"].iloc[-1]) - p.origin
     if not p.found:
@@ -604,10 +604,7 @@ def _gel_age(source, src, k, delta, notes, depth=0):
 
 def _continued_age(protocol, src, k, delta, notes, depth):
     """:func:`_gel_age` of a run started from ``protocol.start``: the source's age at its frame plus this run's time."""
-    from pathlib import Path
-
     from .. import io
-    from ..topology import percolation_time
 
     path = Path(protocol.start)
     if depth > 8 or not path.is_file():
@@ -620,9 +617,8 @@ def _continued_age(protocol, src, k, delta, notes, depth):
         base = _gel_age(path, t, ks, delta, notes, depth + 1)
     if base is None:
         return None
-    p = percolation_time(src, delta=delta, stop=k + 1, origin=0.0)
-    here = float(p.table["time"].iloc[-1]) - float(p.table["time"].iloc[0])
-    age = base["age"] + here
+    # this run's own time: its frames' times (no contact network needed, the source's percolation is the gel's)
+    age = base["age"] + float(src[k].time) - float(src[0].time)
     return {"percolation_time": base["percolation_time"], "stable_time": base["stable_time"], "origin": base["origin"],
             "origin_from": f"{base['origin_from']}, continued from frame {ks} of {path} (protocol.start)",
             "age": age, "age_over_percolation": age / base["percolation_time"], "frames": base["frames"] + int(k) + 1}

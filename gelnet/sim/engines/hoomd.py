@@ -326,8 +326,7 @@ class _Output:
 
     def contact_virial(self, stage_name, pos, box):
         """The contact repulsion's virial (6,) over the colloid pairs of ``pos`` (HOOMD order, not divided by V)."""
-        from gelnet.box import Box
-
+        from ...box import Box
         from .embedded import pair_forces_on as embedded_forces
 
         typ = np.asarray(self.sysd["typ"])

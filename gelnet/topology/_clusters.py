@@ -46,8 +46,10 @@ PRESETS = {
                        k_rtol=0.1, k_patience=1, search_sample=4000, search_tol=1e-2, umap_knn="exact",
                        umap_neighbors=60, umap_min_dist=0.1, criterion="bic", merge=True),
 }
-#: Modularity resolution of the merge step (preset "calibrated"; measured on the planted gels).
-MERGE_RESOLUTION = 0.5
+#: Reference network size (bonds) of the merge step (preset "calibrated"): clusters a and b merge while
+#: e_ab > d_a d_b / (2 M), i.e. modularity at resolution m / M, the same criterion at every system size
+#: (measured on the planted gels and on gels of 2,000-9,213 particles, docs/clusters.md).
+MERGE_REFERENCE_BONDS = 6000.0
 
 #: Below this many particles in the largest connected component the pipeline does
 #: not run: the whole component becomes one cluster (see :func:`clusters`).
@@ -684,7 +686,8 @@ def clusters(
     search_tol: float | None = None,
     criterion: str | None = None,
     merge: bool | None = None,
-    merge_resolution: float = MERGE_RESOLUTION,
+    merge_resolution: float | None = None,
+    merge_reference_bonds: float = MERGE_REFERENCE_BONDS,
     n_seeds: int = 1,
     n_jobs: int | None = 1,
     method: str = "gmm",
@@ -720,8 +723,9 @@ def clusters(
         epochs on exact kNN, 2 inits, k search with k_rtol 0.1, patience 1, on a
         4,000-point subsample (BIC scaled to N), EM tol 1e-2: ~30x cheaper in word2vec,
         47-49 s for 9,213 particles on 2 cores (ARI 0.83 between seeds).
-        "calibrated": "fast" with UMAP n_neighbors 60 and the modularity merge
-        (``merge=True``), calibrated on planted gels (:func:`planted_gel`). Cost,
+        "calibrated": "fast" with UMAP n_neighbors 60 and the size-free modularity merge
+        (``merge=True``, ``merge_reference_bonds``), calibrated on planted gels
+        (:func:`planted_gel`). Cost,
         accuracy and stability of all three are measured in docs/clusters.md.
     p, q : float, default 1
         node2vec return / in-out parameters (1, 1: the paper's first-order walks).
@@ -754,13 +758,23 @@ def clusters(
         Model selection over k (None: the preset's, "bic"); see
         :func:`gaussian_mixture_bic`.
     merge : bool, optional
-        After validation, merge adjacent clusters greedily while modularity (with
-        ``merge_resolution``) increases (:func:`merge_clusters`). None: the preset's
-        (True for "calibrated" only). The mixture cuts compact blobs into pieces joined by
-        many bonds; the merge joins them and leaves blobs joined by a few bonds apart.
-    merge_resolution : float, default 0.5
-        Modularity resolution of the merge (0.5 measured best on the planted gels:
-        blobs of 300 particles stay whole, blobs of 30 joined by 4 bonds stay apart).
+        After validation, merge adjacent clusters greedily while it gains
+        (:func:`merge_clusters`). None: the preset's (True for "calibrated" only). The
+        mixture cuts compact blobs into pieces joined by many bonds; the merge joins them
+        and leaves blobs joined by a few bonds apart.
+    merge_resolution : float, optional
+        None (default): the size-free criterion of ``merge_reference_bonds``. A number:
+        plain modularity at this resolution instead (gelnet 0.1's merge used 0.5), whose
+        clusters grow with the system (its threshold ``d_a d_b / 2m`` falls as the network
+        grows: 95 particles per cluster at 2,000 particles, 200 at 9,213 on the same kind
+        of gel).
+    merge_reference_bonds : float, default 6000
+        M: clusters a and b (``e_ab`` bonds between them, summed degrees ``d_a``, ``d_b``)
+        merge while ``e_ab > d_a d_b / 2M`` -- modularity at resolution ``m / M``, the same
+        threshold at every system size (clusters of 66-69 particles on gels of 2,000, 4,500
+        and 9,213 particles). 6,000 was measured on the planted gels: blobs of 300
+        particles stay whole (4,000 splits them), blobs of 50 joined by 4 bonds stay apart
+        (10,000 joins some).
     n_seeds : int, default 1
         Run the whole pipeline with this many seeds (drawn from ``seed``; the first is
         the one-seed run's) and return the **consensus**: the seed's partition with the
@@ -824,7 +838,7 @@ def clusters(
     check_choice(preset, "preset", func, tuple(PRESETS))
     check_choice(k_search, "k_search", func, _K_SEARCHES)
     settings = _validated_settings(
-        preset, merge_resolution, walks_per_node=walks_per_node, walk_length=walk_length, dimensions=dimensions,
+        preset, merge_resolution, merge_reference_bonds, walks_per_node=walks_per_node, walk_length=walk_length, dimensions=dimensions,
         window=window, epochs=epochs, umap_epochs=umap_epochs, umap_knn=umap_knn, n_init=n_init, k_rtol=k_rtol,
         k_patience=k_patience, search_sample=search_sample, search_tol=search_tol, umap_neighbors=umap_neighbors,
         umap_min_dist=umap_min_dist, criterion=criterion, merge=merge)
@@ -955,7 +969,7 @@ def _parallel_runs(jobs, n_jobs, bar, stages):
     return runs
 
 
-def _validated_settings(preset, merge_resolution, **overrides) -> dict:
+def _validated_settings(preset, merge_resolution, merge_reference_bonds, **overrides) -> dict:
     """The preset's settings with the caller's overrides (None: the preset's value), each checked (clusters' errors)."""
     func = "clusters"
     settings = _resolve(preset, **overrides)
@@ -973,7 +987,10 @@ def _validated_settings(preset, merge_resolution, **overrides) -> dict:
     check_choice(settings["criterion"], "criterion", func, CRITERIA)
     if not isinstance(settings["merge"], (bool, np.bool_)):
         raise InvalidInputError(f"The 'merge' parameter of {func} must be a bool. Got {settings['merge']!r} instead.")
-    settings["merge_resolution"] = check_float(merge_resolution, "merge_resolution", func, low=0.0, low_inclusive=False)
+    settings["merge_resolution"] = check_float(merge_resolution, "merge_resolution", func, low=0.0, low_inclusive=False,
+                                               allow_none=True)
+    settings["merge_reference_bonds"] = check_float(merge_reference_bonds, "merge_reference_bonds", func, low=0.0,
+                                                    low_inclusive=False)
     return settings
 
 
@@ -1030,7 +1047,10 @@ def _mixture_stage(network, nodes, settings, seeds, k_search, k_max, validate, k
     labels[nodes] = gm_labels
     labels, report = _validated(network, labels, validate)
     if settings["merge"]:
-        labels = merge_clusters(network, labels, resolution=settings["merge_resolution"])
+        if settings["merge_resolution"] is None:
+            labels = merge_clusters(network, labels, reference_bonds=settings["merge_reference_bonds"])
+        else:
+            labels = merge_clusters(network, labels, resolution=settings["merge_resolution"])
     step("validation", t0)
     return dict(labels=labels, k_bic=k_bic, table=table, bic_refit=bic_refit, report=report, timings=timings,
                 notes=notes, embedding=reduced if keep else None)
@@ -1130,7 +1150,8 @@ def modularity_communities(network: ContactNetwork, *, method: str = "leiden", r
     return out
 
 
-def merge_clusters(network: ContactNetwork, labels, *, resolution: float = 1.0):
+def merge_clusters(network: ContactNetwork, labels, *, resolution: float | None = None,
+                   reference_bonds: float | None = None):
     r"""Merge adjacent clusters greedily while the modularity of the partition increases.
 
     Starting from ``labels`` (e.g. the Gaussian-mixture clusters), repeatedly merge the
@@ -1146,12 +1167,22 @@ def merge_clusters(network: ContactNetwork, labels, *, resolution: float = 1.0):
     (:math:`e_{ab} \ll d_a d_b / 2m`) do not. A union of connected clusters joined by a
     bond is connected, so validated partitions stay valid.
 
+    Plain modularity has a resolution limit: its threshold :math:`d_a d_b / 2m` falls as
+    the network grows, so the same two blobs merge in a large system and stay apart in a
+    small one. ``reference_bonds`` = M removes it: :math:`\gamma = m / M`, i.e. merge
+    while :math:`e_{ab} > d_a d_b / 2M`, a threshold that depends on the two clusters
+    only (a degree-weighted constant Potts model; what :func:`clusters` uses).
+
     Parameters
     ----------
     network : ContactNetwork
     labels : (n_particles,) int
         Clusters; negative labels are left alone.
-    resolution : float, default 1
+    resolution : float, optional
+        Modularity resolution :math:`\gamma` (default 1 when ``reference_bonds`` is not
+        given).
+    reference_bonds : float, optional
+        M: the size-free criterion above. Give one of the two.
 
     Returns
     -------
@@ -1173,12 +1204,20 @@ def merge_clusters(network: ContactNetwork, labels, *, resolution: float = 1.0):
     if not isinstance(network, ContactNetwork):
         raise InvalidInputError(f"The 'network' parameter of {func} must be a ContactNetwork. Got {type(network).__name__} instead.")
     lab = check_array(labels, "labels", func, shape=(network.n_particles,), dtype=np.int64, copy=True)
-    resolution = check_float(resolution, "resolution", func, low=0.0, low_inclusive=False)
+    if resolution is not None and reference_bonds is not None:
+        raise InvalidInputError(f"{func} takes either 'resolution' (modularity) or 'reference_bonds' (the size-free "
+                                f"criterion), not both. Got resolution={resolution!r}, reference_bonds={reference_bonds!r}.")
+    resolution = check_float(1.0 if resolution is None else resolution, "resolution", func, low=0.0,
+                             low_inclusive=False)
+    reference_bonds = check_float(reference_bonds, "reference_bonds", func, low=0.0, low_inclusive=False,
+                                  allow_none=True)
     ci, cj = lab[network.i], lab[network.j]
     inside = (ci >= 0) & (cj >= 0)
     m = float(inside.sum())
     if m == 0:
         return _relabel_by_size(lab)
+    if reference_bonds is not None:
+        resolution = m / reference_bonds
     deg = {}
     for c, d in zip(*np.unique(np.concatenate([ci[inside], cj[inside]]), return_counts=True)):
         deg[int(c)] = float(d)

@@ -528,6 +528,50 @@ def test_merge_clusters_joins_the_pieces_of_a_blob_not_the_blobs(rng):
     assert (out[:5] == -1).all() and out.max() + 1 >= 3
 
 
+def _copies(net, labels, n):
+    """``n`` disjoint copies of a network and its labels (labels offset per copy)."""
+    k = int(labels.max()) + 1
+    i = np.concatenate([net.i + c * net.n_particles for c in range(n)])
+    j = np.concatenate([net.j + c * net.n_particles for c in range(n)])
+    return (ContactNetwork.from_edges(i, j, n_particles=n * net.n_particles),
+            np.concatenate([labels + c * k for c in range(n)]))
+
+
+def test_merge_with_reference_bonds_does_not_depend_on_the_system_size(rng):
+    """Plain modularity joins two blobs once the system around them is large enough (its resolution limit); the
+    size-free criterion (reference_bonds = M: merge while e_ab > d_a d_b / 2M) decides the same in any system."""
+    from gelnet.topology import merge_clusters
+
+    net, truth = planted_network(rng, [60, 60], [(0, 1, 4)], z=10.0)
+    pieces = truth * 3 + rng.integers(0, 3, len(truth))
+    d = np.bincount(truth[np.concatenate([net.i, net.j])])
+    M = 0.8 * d[0] * d[1] / (2 * 4)          # 4 junction bonds < d_a d_b / 2M: the blobs stay apart
+    small = merge_clusters(net, pieces, reference_bonds=M)
+    assert adjusted_rand_score(truth, small) == 1.0
+    assert merge_clusters(net, pieces, resolution=net.n_bonds / M).tolist() == small.tolist()  # the same criterion
+    for n in (4, 30):
+        big_net, big_pieces = _copies(net, pieces, n)
+        out = merge_clusters(big_net, big_pieces, reference_bonds=M)
+        ref = np.concatenate([truth + 2 * c for c in range(n)])
+        assert adjusted_rand_score(ref, out) == 1.0                      # every copy: two blobs
+        # greedy end point by the criterion itself: no bonded pair of clusters left with e_ab > d_a d_b / 2M
+        dd = np.bincount(out[np.concatenate([big_net.i, big_net.j])])
+        a, b = out[big_net.i], out[big_net.j]
+        cross = a != b
+        pairs, e = np.unique(np.stack([np.minimum(a, b), np.maximum(a, b)], 1)[cross], axis=0, return_counts=True)
+        assert np.all(e <= dd[pairs[:, 0]] * dd[pairs[:, 1]] / (2 * M))
+    # plain modularity (gelnet 0.1's merge, resolution 0.5) joins the two blobs of every copy in a system large enough
+    # that its threshold 0.5 d_a d_b / 2m falls to half the 4 junction bonds
+    assert adjusted_rand_score(truth, merge_clusters(net, pieces, resolution=0.5)) == 1.0
+    n = int(np.ceil(0.5 * d[0] * d[1] / (2 * 2 * net.n_bonds)))
+    big_net, big_pieces = _copies(net, pieces, n)
+    assert merge_clusters(big_net, big_pieces, resolution=0.5).max() + 1 == n
+    with pytest.raises(InvalidInputError, match="either 'resolution'.*or 'reference_bonds'"):
+        merge_clusters(net, pieces, resolution=1.0, reference_bonds=M)
+    with pytest.raises(InvalidInputError, match="reference_bonds"):
+        merge_clusters(net, pieces, reference_bonds=-1.0)
+
+
 def test_calibrated_preset_recovers_a_planted_rcp_tree(seed):
     """The calibrated preset on a planted family outside the benchmark's table (rcp blobs of 50-80 in a tree)."""
     from gelnet.topology import planted_gel, score_partition

@@ -105,7 +105,9 @@ def test_startup_transient_is_not_the_overshoot(rng, spike):
 
     p = 0.4
     want = brentq(lambda x: (1 - x / p) * np.exp(1 - x / p) / p + 0.3 * np.exp(-x), 0.3, 0.6)
-    assert res.found and abs(res.strain - want) <= 0.05 + 1e-9  # one frame spacing
+    # two frame spacings: with noise 0.005 on a peak of curvature -1/p^2 the sampled maximum sits one frame off the
+    # frame nearest the analytic peak for 3 % of seeds (measured on 2,000; never two frames off)
+    assert res.found and abs(res.strain - want) <= 0.1 + 1e-9
     assert 0 < res.startup_strain <= 0.1 and res.startup_index >= 1
 
 

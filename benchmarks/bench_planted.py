@@ -13,7 +13,11 @@ Prints markdown tables (docs/clusters.md, "Calibration on planted gels"):
    word2vec dimensions, model-selection criterion, k_max);
 3. ``demo``: the demo gel (1,990 particles): k, bridge fraction, seed-to-seed ARI, ARI vs Leiden, time;
 4. ``full``: the 9,213-particle gelgen gel (benchmarks/gelgen.py, ``gel_network(9213, seed=1)``): calibrated
-   preset, one seed and ``n_seeds=5`` (two worker processes, ``n_jobs=2``), time.
+   preset, one seed and ``n_seeds=5`` (two worker processes, ``n_jobs=2``), time;
+5. ``scale``: the merge criteria (plain modularity, size-free) on gels of 2,000-9,213 particles and planted gels of
+   8 and 60 blobs: particles per cluster, bridge fraction, ARI.
+
+``--preset NAME`` / ``--setting NAME`` (repeatable) restrict the rows of ``presets``/``demo`` and ``trade``.
 
 Runs are single-threaded where reproducibility needs it (word2vec ``workers=1``, seeded UMAP); 2 cores are enough.
 """
@@ -39,6 +43,7 @@ FAMILIES = {
     "rcp, monomodal": dict(kind="rcp"),
     "rcp, bimodal": dict(kind="rcp", bimodal=True),
     "gel (demo cut), bimodal": dict(kind="gel", bimodal=True),
+    "gel (community cut), bimodal": dict(kind="gel", bimodal=True, gel_cut="community"),
     "rcp, monomodal, tree, 100-300": dict(kind="rcp", sizes=(100, 300), topology="tree", n_blobs=6),
     "gel, bimodal, small blobs 30-50": dict(kind="gel", bimodal=True, sizes=(30, 50), n_blobs=10),
 }
@@ -66,10 +71,13 @@ TRADE = {
     "criterion bic-k (paper's text)": dict(criterion="bic-k"),
     "criterion icl": dict(criterion="icl"),
     "k_max 20": dict(k_max=20),
-    "merge (resolution 0.5)": dict(merge=True),
-    "merge, resolution 1": dict(merge=True, merge_resolution=1.0),
-    "umap_neighbors 60 + merge (= calibrated)": dict(umap_neighbors=60, merge=True),
-    "umap_neighbors 120 + merge": dict(umap_neighbors=120, merge=True),
+    "merge, modularity resolution 0.5": dict(merge=True, merge_resolution=0.5),
+    "merge, modularity resolution 1": dict(merge=True, merge_resolution=1.0),
+    "merge, size-free (M = 6,000 bonds)": dict(merge=True),
+    "umap_neighbors 60 + merge at resolution 0.5 (calibrated before session 9)": dict(umap_neighbors=60, merge=True,
+                                                                                      merge_resolution=0.5),
+    "umap_neighbors 60 + size-free merge (= calibrated)": dict(umap_neighbors=60, merge=True),
+    "umap_neighbors 120 + size-free merge": dict(umap_neighbors=120, merge=True),
 }
 TRADE_FAMILIES = ["fcc, monomodal", "rcp, bimodal"]
 
@@ -149,19 +157,21 @@ def _q(net, labels):
     return float(nx.community.modularity(g, [set(np.flatnonzero(labels == c).tolist()) for c in np.unique(labels)]))
 
 
-def bench_trade(seeds, families=None):
+def bench_trade(seeds, families=None, settings=None):
     rows = []
     for fam in families or TRADE_FAMILIES:
         g, net = _planted(fam)
         ref = clusters(net, seed=0, method="leiden").labels
         for name, opts in TRADE.items():
+            if settings and name not in settings:
+                continue
             rows.append((name, fam, _row(g, net, _runs(net, dict(preset="fast", **opts), seeds), ref)))
             print(f"  done {fam} / {name}", file=sys.stderr, flush=True)
     _print_rows(f"One setting at a time from 'fast' (seeds {list(seeds)})", rows)
     return rows
 
 
-def bench_demo(seeds):
+def bench_demo(seeds, presets=None):
     net = gelnet.topology.contact_network(gelnet.datasets.demo_gel())
     t0 = time.perf_counter()
     ref = clusters(net, seed=0, method="leiden")
@@ -170,6 +180,8 @@ def bench_demo(seeds):
     print("| preset | k | bridge fraction | SB / MB bonds | seed-to-seed ARI | ARI vs Leiden | time (s) |")
     print("|---|---|---|---|---|---|---|")
     for name, opts in PRESETS.items():
+        if presets and name not in presets:
+            continue
         if opts.get("method") == "leiden":
             runs = [(ref, t_ref)] + _runs(net, opts, seeds[1:])
         else:
@@ -203,23 +215,72 @@ def bench_full(n=9213, n_seeds=5):
               flush=True)
 
 
+#: Merge criteria compared by ``--part scale`` (applied to the same validated mixture partitions).
+MERGES = {"modularity, resolution 0.5 (before session 9)": dict(resolution=0.5),
+          "modularity, resolution 1": dict(resolution=1.0),
+          "size-free, M = 4,000": dict(reference_bonds=4000.0),
+          "size-free, M = 6,000 (calibrated)": dict(reference_bonds=6000.0),
+          "size-free, M = 10,000": dict(reference_bonds=10000.0)}
+
+
+def bench_scale(seeds):
+    """Cluster size against system size: the calibrated preset's mixture (``merge=False``), then each merge criterion
+    of MERGES, on gelgen gels of 2,000, 4,500 and 9,213 particles and on 8 and 60 planted rcp blobs."""
+    from gelgen import gel_network
+
+    from gelnet.topology import merge_clusters
+
+    systems = [(f"gelgen gel, N = {n}", None, gel_network(n, seed=1), seeds if n < 9000 else seeds[:1])
+               for n in (2000, 4500, 9213)]
+    for name, kw in (("planted rcp tree, 6 blobs of 100-300", dict(kind="rcp", sizes=(100, 300), topology="tree",
+                                                                    n_blobs=6, seed=11)),
+                     ("planted rcp tree, 60 blobs of 50-150", dict(kind="rcp", n_blobs=60, topology="tree",
+                                                                   packing=0.02, seed=5))):
+        g = planted_gel(**kw)
+        systems.append((name, g, g.network(), seeds[:1]))
+    print("\n### Merge criterion against system size (calibrated mixture, then each merge)\n")
+    print("| merge | " + " | ".join(f"{name} ({net.n_bonds} bonds)" for name, _, net, _ in systems) + " |")
+    print("|---|" + "---|" * len(systems))
+    pre = []
+    for name, g, net, ss in systems:
+        pre.append([clusters(net, seed=s, preset="calibrated", merge=False).labels for s in ss])
+        print(f"  mixture done: {name}", file=sys.stderr, flush=True)
+    for crit, kw in MERGES.items():
+        cells = []
+        for (name, g, net, _), labs in zip(systems, pre):
+            out = [merge_clusters(net, lab, **kw) for lab in labs]
+            k = np.mean([o.max() + 1 for o in out])
+            bf = np.mean([(lambda c: (c["SB"] + c["MB"]) / net.n_bonds)(gelnet.topology.bridge_table(net, o).counts)
+                          for o in out])
+            cell = f"{net.n_particles / k:.0f} per cluster, {100 * bf:.1f} % bridges"
+            if g is not None:
+                sc = score_partition(g, out[0], net)
+                cell = f"ARI {sc['ari']:.3f}, k = {sc['k']}, {sc['spurious_per_1000']:.1f} spurious / 1000"
+            cells.append(cell)
+        print(f"| {crit} | " + " | ".join(cells) + " |", flush=True)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--part", default="all", choices=("presets", "trade", "demo", "full", "all"))
+    ap.add_argument("--part", default="all", choices=("presets", "trade", "demo", "full", "scale", "all"))
     ap.add_argument("--seeds", type=int, default=2, help="seeds per setting (seed-to-seed ARI needs 2)")
     ap.add_argument("--quick", action="store_true", help="two families, no paper preset")
     ap.add_argument("--family", action="append", default=None, help="restrict to these families (repeatable)")
+    ap.add_argument("--preset", action="append", default=None, help="restrict to these rows of PRESETS (repeatable)")
+    ap.add_argument("--setting", action="append", default=None, help="restrict to these rows of TRADE (repeatable)")
     args = ap.parse_args(argv)
     seeds = list(range(args.seeds))
     print(f"Machine: {os.cpu_count()} cores. gelnet {gelnet.__version__}.")
     fams = args.family
     if args.part in ("presets", "all"):
-        presets = [p for p in PRESETS if not (args.quick and "paper" in p)]
+        presets = [p for p in (args.preset or PRESETS) if not (args.quick and "paper" in p)]
         bench_presets(seeds, fams or (HEADLINE[:2] if args.quick else None), presets)
     if args.part in ("trade", "all"):
-        bench_trade(seeds, fams)
+        bench_trade(seeds, fams, args.setting)
     if args.part in ("demo", "all"):
-        bench_demo(seeds)
+        bench_demo(seeds, args.preset)
+    if args.part in ("scale", "all"):
+        bench_scale(seeds)
     if args.part in ("full", "all"):
         bench_full()
 

@@ -197,21 +197,61 @@ def _dense_first(indptr, indices, start, n, rng):
     return np.array(order, dtype=np.int64)
 
 
-def _gel_blob(n, source, rng, cut="dense"):
-    """A connected piece of n particles cut from a gel frame (dense growth or BFS in its contact network), unwrapped."""
+#: Modularity resolution at which ``gel_cut="community"`` partitions the source gel (Louvain, networkx). On the demo
+#: gel (4,908 bonds) resolution 1 is the merge threshold d_a d_b / 2m of M = 4,908 bonds, finer than the calibrated
+#: preset's M = 6,000, so the pieces hold no internal cut its merge is meant to keep (docs/clusters.md).
+_COMMUNITY_RESOLUTION = 1.0
+
+
+def _gel_communities(net, lo, hi, rng):
+    """Connected Louvain communities of the source gel with lo..hi particles (resolution _COMMUNITY_RESOLUTION)."""
+    import networkx as nx
+
+    g = net.to_networkx()
+    out = [np.array(sorted(c), dtype=np.int64)
+           for c in nx.community.louvain_communities(g, resolution=_COMMUNITY_RESOLUTION, seed=int(rng.integers(2**31)))
+           if lo <= len(c) <= hi and nx.is_connected(g.subgraph(c))]
+    if not out:
+        raise InvalidInputError(f"planted_gel(gel_cut='community'): the source gel has no connected community of "
+                                f"{lo}-{hi} particles (Louvain, resolution {_COMMUNITY_RESOLUTION}). Widen 'sizes'.")
+    return out
+
+
+def _bfs_within(indptr, indices, members):
+    """``members`` in breadth-first order from its first particle, through bonds among members only."""
+    inside = set(members.tolist())
+    order, seen, head = [int(members[0])], {int(members[0])}, 0
+    while head < len(order):
+        v = order[head]
+        head += 1
+        for w in indices[indptr[v] : indptr[v + 1]]:
+            w = int(w)
+            if w in inside and w not in seen:
+                seen.add(w)
+                order.append(w)
+    return np.array(order, dtype=np.int64)
+
+
+def _gel_blob(n, source, rng, cut="dense", communities=None):
+    """A connected piece of n particles cut from a gel frame (dense growth or BFS in its contact network; or one of
+    ``communities`` at random, whatever its size), unwrapped."""
     frame, net = source
-    comp = net.components()
-    big = np.flatnonzero(comp == np.argmax(np.bincount(comp)))
-    for _ in range(50):
-        start = int(rng.choice(big))
-        if cut == "dense":
-            keep = _dense_first(net.indptr, net.indices, start, n, rng)
-        else:
-            keep = _bfs_first(net.indptr, net.indices, start, n)
-        if len(keep) == n:
-            break
-    else:  # pragma: no cover - source gel smaller than the blob
-        raise InvalidInputError(f"The source gel has no connected piece of {n} particles.")
+    if cut == "community":
+        keep = _bfs_within(net.indptr, net.indices, communities[int(rng.integers(len(communities)))])
+        n = len(keep)
+    else:
+        comp = net.components()
+        big = np.flatnonzero(comp == np.argmax(np.bincount(comp)))
+        for _ in range(50):
+            start = int(rng.choice(big))
+            if cut == "dense":
+                keep = _dense_first(net.indptr, net.indices, start, n, rng)
+            else:
+                keep = _bfs_first(net.indptr, net.indices, start, n)
+            if len(keep) == n:
+                break
+        else:  # pragma: no cover - source gel smaller than the blob
+            raise InvalidInputError(f"The source gel has no connected piece of {n} particles.")
     # unwrap along the BFS tree: each particle next to an already placed neighbour, by minimum image
     pos = np.empty((n, 3))
     where = {int(v): t for t, v in enumerate(keep)}
@@ -271,7 +311,11 @@ def planted_gel(
       unwrapped and randomly rotated; ``source`` (default :func:`gelnet.datasets.demo_gel`, bimodal, z ≈ 5) gives
       the gel. ``gel_cut="dense"`` grows the piece from a random particle by adding, each step, the outside
       particle with the most bonds into it (a compact blob, z ≈ 5 inside); ``"bfs"`` takes the first n particles
-      of a breadth-first search (follows strands out: pieces with internal bottlenecks as narrow as a junction).
+      of a breadth-first search (follows strands out: pieces with internal bottlenecks as narrow as a junction);
+      ``"community"`` takes a whole connected modularity community of the gel (Louvain at resolution 1, one drawn
+      at random among those with a size in ``sizes``: the blob sizes are the communities', not drawn): pieces
+      whose boundaries are the gel's own mesoscale cuts, so the planted partition is one a partition method can
+      find (the other cuts leave bottlenecks inside a piece as narrow as its junctions).
 
     Blob sizes are drawn uniformly in ``sizes`` (inclusive). Blobs are joined in a ``"chain"`` (blob b to b + 1) or a random ``"tree"`` (each blob to a
     random earlier one); each joined pair shares a number of bonds drawn uniformly in ``bonds``. A blob joins its partner(s)
@@ -302,7 +346,7 @@ def planted_gel(
         ``delta - margin``: contacts are unambiguous in floating point.
     source : Frame, optional
         Gel to cut "gel" blobs from (default the demo gel).
-    gel_cut : {"dense", "bfs"}, default "dense"
+    gel_cut : {"dense", "bfs", "community"}, default "dense"
         How "gel" blobs are cut (above).
     seed : None, int or numpy.random.Generator
         Controls every random choice (sizes, blobs, directions, bond counts, shift).
@@ -337,6 +381,7 @@ def planted_gel(
     src = _gel_source(source, delta - margin) if kind == "gel" else None
 
     blob_sizes = rng.integers(lo, hi + 1, n_blobs)
+    comms = _gel_communities(src[1], lo, hi, rng) if kind == "gel" and gel_cut == "community" else None
     blobs = []
     for n in blob_sizes:
         if kind == "fcc":
@@ -344,7 +389,7 @@ def planted_gel(
         elif kind == "rcp":
             blobs.append(_rcp_blob(int(n), bimodal, rng, delta - margin))
         else:
-            blobs.append(_gel_blob(int(n), src, rng, gel_cut))
+            blobs.append(_gel_blob(int(n), src, rng, gel_cut, comms))
     all_rad = np.concatenate([b[1] for b in blobs])
     L = float(((4.0 / 3.0) * np.pi * (all_rad**3).sum() / packing) ** (1.0 / 3.0))
     if topology == "chain":
@@ -372,7 +417,7 @@ def _planted_options(func, kind, topology, gel_cut, n_blobs, sizes, bonds, packi
     """Validated options of :func:`planted_gel`: n_blobs, (lo, hi), (blo, bhi), packing, delta, margin."""
     check_choice(kind, "kind", func, BLOB_KINDS)
     check_choice(topology, "topology", func, ("chain", "tree"))
-    check_choice(gel_cut, "gel_cut", func, ("dense", "bfs"))
+    check_choice(gel_cut, "gel_cut", func, ("dense", "bfs", "community"))
     n_blobs = check_int(n_blobs, "n_blobs", func, low=1)
     try:
         lo, hi = (int(x) for x in sizes)

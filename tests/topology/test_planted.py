@@ -22,7 +22,8 @@ def _brute_contacts(frame, delta):
 
 
 CASES = [("fcc", False, "chain", "dense"), ("fcc", True, "tree", "dense"), ("rcp", False, "tree", "dense"),
-         ("rcp", True, "chain", "dense"), ("gel", True, "tree", "dense"), ("gel", True, "chain", "bfs")]
+         ("rcp", True, "chain", "dense"), ("gel", True, "tree", "dense"), ("gel", True, "chain", "bfs"),
+         ("gel", True, "tree", "community")]
 
 
 @pytest.mark.parametrize("kind,bimodal,topology,cut", CASES)
@@ -98,5 +99,9 @@ def test_argument_validation():
         planted_gel("fcc", sizes=(50, 10))
     with pytest.raises(ValueError, match="'bonds' parameter of planted_gel"):
         planted_gel("fcc", bonds=(0, 2))
+    with pytest.raises(ValueError, match="'gel_cut' parameter of planted_gel must be one of"):
+        planted_gel("gel", gel_cut="random")
+    with pytest.raises(ValueError, match=r"no connected community of 400-500 particles.*Widen 'sizes'"):
+        planted_gel("gel", gel_cut="community", sizes=(400, 500), seed=0)
     with pytest.raises(ValueError, match="'labels' parameter of score_partition"):
         score_partition(planted_gel("fcc", n_blobs=2, sizes=(20, 20), seed=0), np.zeros(3, int))

@@ -165,6 +165,21 @@ def test_cache_identical_and_fast(tmp_path_factory):
     np.testing.assert_array_equal(off.bond_table["ebc"], a.bond_table["ebc"])
 
 
+def test_cached_clusters_follow_what_the_preset_means(tmp_path, monkeypatch):
+    """A preset whose settings change (as the calibrated merge did) must not reuse labels cached under the old ones."""
+    from gelnet.topology import _clusters
+
+    frame = small_gel(300, SESSION_SEED)
+    opts = dict(classes=("bridges",), mechanics=False, seed=SESSION_SEED, cache=tmp_path,
+                cluster_options={"preset": "calibrated"})
+    assert gelnet.analyze(frame, **opts).cached == {"clusters": False}
+    assert gelnet.analyze(frame, **opts).cached == {"clusters": True}
+    monkeypatch.setattr(_clusters, "MERGE_REFERENCE_BONDS", 3000.0)
+    assert gelnet.analyze(frame, **opts).cached == {"clusters": False}
+    monkeypatch.setitem(_clusters.PRESETS, "calibrated", dict(_clusters.PRESETS["calibrated"], umap_neighbors=30))
+    assert gelnet.analyze(frame, **opts).cached == {"clusters": False}
+
+
 def test_only_what_was_asked(tmp_path):
     a = gelnet.analyze(small_gel(120, SESSION_SEED), classes=("tetrahedra",), mechanics=False, cache=tmp_path)
     assert a.classes == ["tetrahedra"] and a.modulus is None and a.ebc_ccdf is None

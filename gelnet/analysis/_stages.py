@@ -301,7 +301,12 @@ class ClustersStage(Stage):
             return None
         # n_jobs runs the seeds in parallel with the serial result (tested): not part of the key
         key_opts = {k: v for k, v in opts.items() if k != "n_jobs"}
-        return ctx.digest, {"delta": ctx.delta, "seed": int(ctx.seed), "options": key_opts, "version": 2}
+        # what the preset means today: a preset whose settings change (the calibrated merge, session 9) is a new key
+        from ..topology._clusters import MERGE_REFERENCE_BONDS, PRESETS
+
+        resolved = dict(PRESETS.get(opts.get("preset"), {}), merge_reference_bonds=MERGE_REFERENCE_BONDS)
+        return ctx.digest, {"delta": ctx.delta, "seed": int(ctx.seed), "options": key_opts, "preset": resolved,
+                            "version": 2}
 
     def valid(self, a, ctx, opts):
         return (a["labels"].shape == (ctx.network.n_particles,)

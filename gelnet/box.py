@@ -85,11 +85,16 @@ class Box:
         per = self.periodic
         if isinstance(per, (bool, np.bool_)):
             per = (bool(per),) * 3
-        per = tuple(bool(p) for p in per)
-        if len(per) != 3:
+        try:
+            items = tuple(per) if not isinstance(per, (str, bytes)) else None
+        except TypeError:
+            items = None
+        if items is None or len(items) != 3 or not all(isinstance(p, (bool, np.bool_)) for p in items):
             raise InvalidInputError(
-                f"The 'periodic' parameter of Box must be a bool or 3 bools. Got {self.periodic!r} instead."
+                f"The 'periodic' parameter of Box must be a bool or 3 bools (e.g. (False, False, False) for confocal "
+                f"data). Got {self.periodic!r} instead."
             )
+        per = tuple(bool(p) for p in items)
         object.__setattr__(self, "periodic", per)
         origin = np.zeros(3) if self.origin is None else check_array(self.origin, "origin", "Box", shape=(3,))
         origin = np.array(origin, dtype=np.float64)

@@ -133,3 +133,9 @@ def test_apply_shear_is_affine(rng):
     # sheared() only sets the tilt: the same as apply_shear when yz == 0
     flat = gelnet.Box(9, 11, 13, 0.2, -0.1, 0.0)
     assert flat.sheared(0.2 + gamma).isclose(flat.apply_shear(gamma))
+
+
+@pytest.mark.parametrize("bad", ["off", ["False"] * 3, 0, None, (1, 0, 1), (True, False)])
+def test_periodic_must_be_bools(bad):
+    with pytest.raises(InvalidInputError, match="'periodic' parameter of Box must be a bool or 3 bools"):
+        gelnet.Box(10, 10, 10, periodic=bad)

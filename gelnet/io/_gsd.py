@@ -183,9 +183,10 @@ def frame_from_gsd(
                 f"This GSD frame is two-dimensional (box {raw.tolist()}); gelnet analyses 3-D systems. "
                 f"Pass box= with a 3-D box to treat it as a slab."
             )
-        gbox = Box(*raw)
-    pos = np.zeros((n, 3)) if p.position is None else np.asarray(p.position, dtype=np.float64).reshape(n, 3)
     log = dict(gsd_frame.log or {})
+    if box is None:
+        gbox = Box(*raw, **_gelnet_box_extras(log))
+    pos = np.zeros((n, 3)) if p.position is None else np.asarray(p.position, dtype=np.float64).reshape(n, 3)
     ids_raw = log.get(f"particles/{id_key}")
     if ids_raw is not None and np.size(ids_raw) != n:
         raise CorruptFileError(
@@ -229,6 +230,26 @@ def frame_from_gsd(
         images=images,
         velocities=vel,
     )
+
+
+def _gelnet_box_extras(log: dict) -> dict:
+    """Box(periodic=, origin=) from gelnet's ``log/gelnet/box_periodic`` and ``box_origin`` (written by write_gsd)."""
+    out = {}
+    per = log.get("gelnet/box_periodic")
+    if per is not None:
+        per = np.asarray(per).ravel()
+        if per.size != 3 or not np.isin(per, (0, 1)).all():
+            raise CorruptFileError(f"GSD log/gelnet/box_periodic holds {per.tolist()!r} (3 values 0/1 expected): "
+                                   f"the file is corrupt.")
+        out["periodic"] = tuple(bool(v) for v in per)
+    origin = log.get("gelnet/box_origin")
+    if origin is not None:
+        origin = np.asarray(origin, dtype=np.float64).ravel()
+        if origin.size != 3 or not np.isfinite(origin).all():
+            raise CorruptFileError(f"GSD log/gelnet/box_origin holds {origin.tolist()!r} (3 finite values "
+                                   f"expected): the file is corrupt.")
+        out["origin"] = origin
+    return out
 
 
 #: How far (in box lengths, along each periodic box vector) a GSD position may lie outside the box. HOOMD keeps

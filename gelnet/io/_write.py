@@ -161,8 +161,10 @@ def write_gsd(
     (Lx, Ly, Lz, xy, xz, yz); ``particles/N``, ``types``, ``typeid``, ``diameter``
     (= 2 radius, always written so that readers never see gsd's default 1.0),
     ``position``, ``image`` and ``velocity`` when the frame has them;
-    ``log/particles/id`` (the frame's ids); ``log/gelnet/strain`` and
-    ``log/gelnet/time``. Cost O(frames * (N + M)).
+    ``log/particles/id`` (the frame's ids); ``log/gelnet/strain``,
+    ``log/gelnet/time``, ``log/gelnet/box_periodic`` (3 uint8) and ``log/gelnet/box_origin``
+    (3 float64): HOOMD boxes are periodic and centred at 0, so an open (confocal) box and its
+    origin are kept there and restored by the reader. Cost O(frames * (N + M)).
 
     Examples
     --------
@@ -218,6 +220,9 @@ def _write_frame(out, k, frame: Frame, pprops, bprops, net, log, bond_types, fty
         out.write_chunk("log/particles/id", frame.ids.astype(np.int64))
     out.write_chunk("log/gelnet/strain", np.array([frame.strain], dtype=np.float64))
     out.write_chunk("log/gelnet/time", np.array([frame.time], dtype=np.float64))
+    # what the HOOMD box cannot say: open axes (confocal data) and a box not centred at 0 (read back by read_gsd)
+    out.write_chunk("log/gelnet/box_periodic", np.array(frame.box.periodic, dtype=np.uint8))
+    out.write_chunk("log/gelnet/box_origin", np.asarray(frame.box.origin, dtype=np.float64))
 
     for name, values in _columns(pprops).items():
         arr, _ = _encode(name, values, n, "particle property", k)

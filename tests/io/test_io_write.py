@@ -120,3 +120,25 @@ def test_write_validation(rng, tmp_path, make_frame):
         gelnet.io.write_gsd(tmp_path / "x.gsd", frame, bond_properties={"h": np.zeros(3)})
     with pytest.raises(InvalidInputError, match="precision"):
         gelnet.io.write_gsd(tmp_path / "x.gsd", frame, precision="half")
+
+
+def test_open_box_and_origin_survive_a_gsd_round_trip(rng, tmp_path):
+    """Confocal data: an open box centred off 0. HOOMD's box is periodic and centred at 0, so without gelnet's own
+    log chunks the re-read frame would wrap and bond particles on opposite faces (brute force as reference)."""
+    pos = np.array([[0.0, 0.0, 0.0], [20.0, 0.0, 0.0], [10.0, 0.0, 8.0], [10.0, 12.0, 0.0], [10.0, 6.0, 4.0]])
+    pos += rng.uniform(-0.01, 0.01, pos.shape)
+    frame = gelnet.io.read_frame(pd.DataFrame(pos, columns=list("xyz")).assign(radius=1.0))
+    assert frame.box.periodic == (False, False, False) and np.any(frame.box.origin != 0)
+    assert gelnet.topology.contact_network(frame).n_bonds == 0 == len(_brute_bonds(frame, 0.05))
+    gelnet.io.write_gsd(tmp_path / "c.gsd", frame)
+    back = gelnet.io.read_frame(tmp_path / "c.gsd")
+    assert back.box.periodic == frame.box.periodic
+    np.testing.assert_array_equal(back.box.origin, frame.box.origin)
+    np.testing.assert_array_equal(back.positions, frame.positions)
+    assert gelnet.topology.contact_network(back).n_bonds == 0
+    # a mixed box (a slab periodic in x and y) too
+    slab = gelnet.Frame(pos, 1.0, gelnet.Box(30, 30, 30, periodic=(True, True, False), origin=[10, 6, 4]))
+    gelnet.io.write_gsd(tmp_path / "s.gsd", slab)
+    again = gelnet.io.read_frame(tmp_path / "s.gsd")
+    assert again.box.periodic == (True, True, False)
+    np.testing.assert_array_equal(again.box.origin, [10, 6, 4])

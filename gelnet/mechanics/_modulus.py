@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import time
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -324,6 +324,33 @@ def _project_translations(v, labels):
 FORCE_BALANCE_TOL = 1e-4
 
 
+def _modulus_volume(frame, volume, func):
+    """V of the moduli: ``volume``, else the box's; open axes are checked and warned about (see shear_modulus)."""
+    if volume is not None:
+        return check_float(volume, "volume", func, low=0.0, low_inclusive=False)
+    box = frame.box
+    V = float(box.volume)
+    open_axes = [ax for ax, per in zip("xyz", box.periodic) if not per]
+    if not open_axes:
+        return V
+    widths = dict(zip("xyz", (box.Lx, box.Ly, box.Lz)))
+    diameter = 2.0 * float(frame.radii.max()) if frame.n_particles else 0.0
+    thin = [ax for ax in open_axes if widths[ax] < diameter]
+    if thin:
+        raise InvalidInputError(
+            f"The frame's box is open along {', '.join(open_axes)} and only "
+            f"{', '.join(f'{widths[ax]:.3g}' for ax in thin)} wide along {', '.join(thin)}, less than a particle "
+            f"diameter ({diameter:.3g}): its volume ({V:.3g}) is not the sample's, and a modulus per volume would be "
+            f"meaningless. Pass volume= (the imaged region's volume, in the positions' units cubed)."
+        )
+    warnings.warn(
+        f"The frame's box is open along {', '.join(open_axes)}: the moduli are per V = {V:.6g}, the volume of the "
+        f"bounding region of the particle centres. Pass volume= (e.g. the imaged volume) to choose it.",
+        GelnetWarning, stacklevel=3,
+    )
+    return V
+
+
 def shear_modulus(
     frame,
     *,
@@ -337,6 +364,7 @@ def shear_modulus(
     maxiter: int | None = None,
     classes=None,
     check: bool = True,
+    volume: float | None = None,
 ) -> ShearModulus:
     r"""Static shear modulus G = G_A - G_NA of the bond network of a frame, with per-bond split.
 
@@ -382,6 +410,11 @@ def shear_modulus(
         If given, ``result.classes = result.by_class(classes)``.
     check : bool, default True
         Raise NotConvergedError when a Krylov solver stops before ``tol``.
+    volume : float, optional
+        V of the moduli (they are per volume). Default: the box's volume. For a box with
+        open axes (confocal data) that is the bounding region of the particle centres, so
+        a ``GelnetWarning`` says which V was used (pass the imaged volume to silence it),
+        and a box thinner than a particle diameter along an open axis is refused.
 
     Returns
     -------
@@ -445,7 +478,8 @@ def shear_modulus(
     frame, i, j = resolve_network(frame, potential, network, delta, func)
     n = frame.n_particles
     t = bond_terms(frame, i, j, potential)
-    V = t.volume
+    V = _modulus_volume(frame, volume, func)
+    t = replace(t, volume=V)
     c = t.c
     xi = xi_vector(t, n)
     forces = forces_from_terms(t, n)

@@ -284,3 +284,33 @@ def test_morse_gel_from_minimize_is_consistent(rng):
     assert res.diagnostics.max_force < 1e-8
     assert len(res.per_bond) == 6 * len(pos)
     assert res.G > 0 and abs(res.G_NA) < 1e-6 * res.G_A
+
+
+def test_open_box_volume_is_said_or_given(rng):
+    """Confocal data (open box): the moduli are per volume, and the open box is only the centres' bounding region."""
+    from gelnet.errors import GelnetWarning, InvalidInputError
+
+    a = 2.0 * np.sqrt(2.0)  # touching FCC: every nearest-neighbour spring at its rest length (no force)
+    cells = np.stack(np.meshgrid(*[np.arange(3)] * 3, indexing="ij"), -1).reshape(-1, 1, 3)
+    basis = np.array([[0, 0, 0], [0.5, 0.5, 0], [0.5, 0, 0.5], [0, 0.5, 0.5]])
+    pos = ((cells + basis) * a).reshape(-1, 3) + rng.normal(size=3)
+    frame = gelnet.Frame(pos, 1.0, gelnet.Box.bounding(pos))
+    pot = HarmonicSpring(k=1.0, cutoff=0.1)
+    with pytest.warns(GelnetWarning, match=r"open along x, y, z: the moduli are per V = .*Pass volume="):
+        a = shear_modulus(frame, potential=pot)
+    assert a.volume == pytest.approx(frame.box.volume)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", GelnetWarning)
+        b = shear_modulus(frame, potential=pot, volume=1000.0)
+    # per volume: G V is the same sum over bonds whatever V is
+    assert b.volume == 1000.0
+    assert b.G_A * 1000.0 == pytest.approx(a.G_A * frame.box.volume, rel=1e-12)
+    assert b.G_NA * 1000.0 == pytest.approx(a.G_NA * frame.box.volume, rel=1e-9)
+    # one flat layer: the open box is thinner than a particle, its volume is no sample's
+    layer = pos[np.isclose(pos[:, 2], pos[:, 2].min())]
+    flat = gelnet.Frame(layer, 1.0, gelnet.Box.bounding(layer))
+    with pytest.raises(InvalidInputError, match=r"open along x, y, z and only .* wide along z.*Pass volume="):
+        shear_modulus(flat, potential=pot)
+    assert shear_modulus(flat, potential=pot, volume=100.0).volume == 100.0
+    with pytest.raises(InvalidInputError, match="'volume' parameter"):
+        shear_modulus(frame, potential=pot, volume=-1.0)

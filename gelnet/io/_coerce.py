@@ -7,12 +7,13 @@ MDAnalysis, pandas) only when called.
 
 from __future__ import annotations
 
+import warnings
 from typing import Any
 
 import numpy as np
 
 from ..box import Box
-from ..errors import InvalidInputError
+from ..errors import GelnetWarning, InvalidInputError
 from ..frame import Frame
 from ._gsd import frame_from_gsd
 from ._mdanalysis import frame_from_atomgroup
@@ -42,7 +43,10 @@ def as_frame(system: Any, func: str = "this function", *, radius=None) -> Frame:
     if mod.startswith("MDAnalysis"):
         return frame_from_atomgroup(getattr(system, "atoms", system), radius=radius)
     if mod.startswith("pandas"):
-        frames = frames_from_dataframe(system, radius=radius)
+        with warnings.catch_warnings():  # one frame is wanted: how several would be matched does not matter
+            warnings.filterwarnings("ignore", message="This table has .* frames and no particle id column",
+                                    category=GelnetWarning)
+            frames = frames_from_dataframe(system, radius=radius)
         if len(frames) != 1:
             raise InvalidInputError(
                 f"{func} needs one frame but the DataFrame holds {len(frames)}; select one frame first."

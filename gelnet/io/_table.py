@@ -8,13 +8,14 @@ from __future__ import annotations
 
 import numbers
 import os
+import warnings
 from collections.abc import Mapping
 
 import numpy as np
 
 from .._validation import check_float
 from ..box import Box
-from ..errors import CorruptFileError, EmptyNetworkError, InvalidInputError
+from ..errors import CorruptFileError, EmptyNetworkError, GelnetWarning, InvalidInputError
 from ..frame import Frame
 from ._common import resolve_box, resolve_radius, type_table
 from ._registry import register_reader, require
@@ -306,6 +307,7 @@ class _Table:
         if self.box is None:
             self.box = Box.bounding(self.positions)
         self.frame_numbers = np.unique(self.frame_values)
+        self._read = set()  # frames read so far: particle matching by row order is warned about at the second
         order = np.argsort(self.frame_values, kind="stable")
         starts = np.searchsorted(self.frame_values[order], self.frame_numbers)
         self._groups = np.split(order, starts[1:])
@@ -324,6 +326,16 @@ class _Table:
 
     def frame(self, k: int) -> Frame:
         rows = self._groups[k]
+        if self.ids is None and k not in self._read and len(self._read) == 1:
+            warnings.warn(
+                f"This table has {len(self.frame_numbers)} frames and no particle id column (recognised, any case: "
+                f"particle, track_id, id, particle_id): gelnet matches particles between frames by their order within each frame. "
+                f"That is right for a simulation dump listing every particle in the same order, and wrong for tracked "
+                f"or unsorted spots (bond survival, D2min and --reference would pair different particles). Pass "
+                f"columns={{'id': <column>}} to name the id column.",
+                GelnetWarning, stacklevel=3,
+            )
+        self._read.add(k)
         # sort particles by id so that index i is the same particle in every frame when ids are given
         if self.ids is not None:
             rows = rows[np.argsort(self.ids[rows], kind="stable")]

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import sys
 
+import warnings
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -135,3 +137,28 @@ def test_missing_pyarrow_names_package(monkeypatch, tmp_path):
     monkeypatch.setitem(sys.modules, "pyarrow", None)
     with pytest.raises(MissingDependencyError, match="pip install pyarrow"):
         gelnet.io.read_frame(path, radius=1.0)
+
+
+def test_frames_matched_by_row_order_are_warned_about():
+    """Without an id column the particles of two frames are paired by row order: said once, when a second frame is read
+    (a shuffled but identical configuration would otherwise show broken bonds)."""
+    from gelnet.errors import GelnetWarning
+
+    x = np.arange(6) * 2.0
+    perm = [3, 2, 5, 4, 0, 1]
+    df = pd.concat([pd.DataFrame({"x": x, "y": 0.0, "z": 0.0, "radius": 1.0, "frame": 0}),
+                    pd.DataFrame({"x": x[perm], "y": 0.0, "z": 0.0, "radius": 1.0, "frame": 1})])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", GelnetWarning)
+        last = gelnet.io.read_frame(df)  # one frame: nothing to match
+    np.testing.assert_array_equal(last.positions[:, 0], x[perm])
+    traj = gelnet.io.open(df)
+    traj[0]
+    with pytest.warns(GelnetWarning, match=r"2 frames and no particle id column.*columns=\{'id'"):
+        traj[1]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", GelnetWarning)
+        traj[1], traj[0]  # said once
+        tracked = gelnet.io.open(df.assign(particle=np.r_[np.arange(6), np.array(perm)]))
+        a, b = tracked[0], tracked[1]
+    np.testing.assert_array_equal(a.positions, b.positions)  # the id column pairs them right

@@ -103,6 +103,25 @@ def check_choice(value: Any, name: str, func: str, choices) -> Any:
     return value
 
 
+def _check_integral(value, name, func, dtype):
+    """InvalidInputError when ``value`` would be truncated by a cast to the integer ``dtype`` (NaN, inf, 1.5)."""
+    raw = np.asarray(value)
+    if raw.dtype.kind not in "fc" or not raw.size:
+        return
+    if raw.dtype.kind == "c":
+        raise InvalidInputError(f"The {name!r} parameter of {func} must hold integers. Got complex values.")
+    finite = np.isfinite(raw)
+    whole = np.where(finite, raw, 0.0)
+    bad = ~finite | (whole != np.round(whole))
+    if bad.any():
+        first = tuple(int(x) for x in np.argwhere(bad)[0])
+        raise InvalidInputError(
+            f"The {name!r} parameter of {func} must hold integers. Found {int(bad.sum())} values that are not whole "
+            f"finite numbers (first: {float(raw[first])!r} at index {first}); a cast to {np.dtype(dtype).name} would "
+            f"silently truncate them."
+        )
+
+
 def check_array(
     value: Any,
     name: str,
@@ -120,8 +139,12 @@ def check_array(
     non-finite values (when ``finite``).
     """
     try:
+        if np.dtype(dtype).kind in "iu":
+            _check_integral(value, name, func, dtype)
         arr = np.array(value, dtype=dtype, copy=True) if copy else np.asarray(value, dtype=dtype)
     except (TypeError, ValueError) as exc:
+        if isinstance(exc, InvalidInputError):
+            raise
         raise InvalidInputError(
             f"The {name!r} parameter of {func} must be array-like of {np.dtype(dtype).name}. "
             f"Could not convert it: {exc}."

@@ -71,3 +71,16 @@ def test_as_frame_tuple():
     assert f.n_particles == 1 and f.radii[0] == 0.5
     with pytest.raises(InvalidInputError, match="takes a gelnet.Frame"):
         as_frame(42, "f")
+
+
+@pytest.mark.parametrize("kw", [dict(typeid=np.array([0, 0.9]), types=["S", "L"]), dict(ids=np.array([1.5, 2.7])),
+                                dict(images=np.array([[np.nan, 0, 0], [0, 0, 0]]))])
+def test_integer_fields_are_not_truncated(kw):
+    from gelnet.errors import InvalidInputError
+
+    with pytest.raises(InvalidInputError, match="must hold integers.*silently truncate"):
+        gelnet.Frame(np.array([[0, 0, 0], [3, 0, 0.0]]), 1.0, gelnet.Box(10, 10, 10), **kw)
+    # whole floats are integers
+    f = gelnet.Frame(np.array([[0, 0, 0], [3, 0, 0.0]]), 1.0, gelnet.Box(10, 10, 10), typeid=np.array([0.0, 1.0]),
+                     types=["S", "L"])
+    assert f.typeid.tolist() == [0, 1]

@@ -583,3 +583,11 @@ def test_calibrated_preset_recovers_a_planted_rcp_tree(seed):
     assert s["ari"] >= 0.9, s
     assert s["spurious_per_1000"] <= 25.0, s
     assert res.params["merge"] and res.params["umap_neighbors"] == 60
+
+
+def test_labels_must_be_integers():
+    net = ContactNetwork.from_edges([0, 1, 3, 4, 2], [1, 2, 4, 5, 3], n_particles=6)
+    with pytest.raises(InvalidInputError, match="'labels'.*must hold integers"):
+        validate_clusters(net, [0, 0, np.nan, 1, 1, 1])
+    with pytest.raises(InvalidInputError, match="'labels'.*must hold integers"):
+        gelnet.topology.bridges(net, [0, 0, 0.5, 1, 1, 1])

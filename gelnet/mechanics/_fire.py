@@ -232,7 +232,16 @@ class FireMinimizer:
         pi0, pj0 = self.pairs if self.pairs is not None else gap_pairs(x, box, radii, self.pair_range)
         if len(pi0):
             vec0 = box.minimum_image(x[pj0] - x[pi0])
-            h0 = np.sqrt(np.einsum("bk,bk->b", vec0, vec0)) - radii[pi0] - radii[pj0]
+            r0 = np.sqrt(np.einsum("bk,bk->b", vec0, vec0))
+            same = np.flatnonzero(r0 <= 1e-12 * float(radii.max()))
+            if same.size:
+                a, b = int(pi0[same[0]]), int(pj0[same[0]])
+                raise InvalidInputError(
+                    f"{self.func}: particles {a} and {b} (and {same.size - 1} more pairs) sit at the same position, so "
+                    f"the force between them has no direction. Remove the duplicated particles (e.g. a tracking "
+                    f"artefact: gelnet.topology.contact_network warns about overlaps) before minimising."
+                )
+            h0 = r0 - radii[pi0] - radii[pj0]
             finite_derivatives(self.potential, h0, radii[pi0], radii[pj0], pi0, pj0, self.func)
 
     # ------------------------------------------------------------------ state

@@ -188,3 +188,11 @@ def test_progress_bar_reports_and_changes_nothing(capsys):
     assert "minimize" in err and "max|F|" in err and f"{b.n_steps + b.n_newton}step" in err  # tqdm shows the last state
     assert (a.n_steps, a.n_newton, a.energy, a.max_force) == (b.n_steps, b.n_newton, b.energy, b.max_force)
     np.testing.assert_array_equal(a.frame.positions, b.frame.positions)
+
+
+def test_coincident_particles_are_refused_not_divided_by():
+    from gelnet.errors import InvalidInputError
+
+    f = gelnet.Frame([[0, 0, 0], [0, 0, 0], [5, 5, 5]], 1.0, gelnet.Box(10, 10, 10))
+    with pytest.raises(InvalidInputError, match=r"particles 0 and 1 .* sit at the same position"):
+        minimize(f, potential=Morse())

@@ -296,6 +296,53 @@ def _start_of_another_system(tmp):
     return lambda: initial_state(sc)
 
 
+def _fcc_open(cells=3):
+    a = 2.0 * np.sqrt(2.0)
+    c = np.stack(np.meshgrid(*[np.arange(cells)] * 3, indexing="ij"), -1).reshape(-1, 1, 3)
+    pos = ((c + np.array([[0, 0, 0], [0.5, 0.5, 0], [0.5, 0, 0.5], [0, 0.5, 0.5]])) * a).reshape(-1, 3)
+    return pos
+
+
+def _open_box_modulus(tmp):
+    pos = _fcc_open()
+    frame = gelnet.io.read_frame(pd.DataFrame(pos, columns=list("xyz")).assign(radius=1.0))
+    return lambda: gelnet.mechanics.shear_modulus(frame, potential=gelnet.mechanics.HarmonicSpring(cutoff=0.1))
+
+
+def _one_layer_modulus(tmp):
+    pos = _fcc_open()
+    pos = pos[pos[:, 2] == 0]
+    frame = gelnet.io.read_frame(pd.DataFrame(pos, columns=list("xyz")).assign(radius=1.0))
+    return lambda: gelnet.mechanics.shear_modulus(frame, potential=gelnet.mechanics.HarmonicSpring(cutoff=0.1))
+
+
+def _two_frames_no_ids(tmp):
+    df = pd.DataFrame({"x": [0.0, 3.0, 3.0, 0.0], "y": 0.0, "z": 0.0, "radius": 1.0, "frame": [0, 0, 1, 1]})
+    traj = gelnet.io.open(df)
+    traj[0]
+    return lambda: traj[1]
+
+
+def _fractional_typeid(tmp):
+    return lambda: gelnet.Frame([[0, 0, 0], [3, 0, 0]], 1.0, gelnet.Box.cube(10), typeid=np.array([0, 0.9]),
+                                types=("S", "L"))
+
+
+def _periodic_string(tmp):
+    return lambda: gelnet.Box(10, 10, 10, periodic="off")
+
+
+def _coincident_minimize(tmp):
+    f = gelnet.Frame([[0, 0, 0], [0, 0, 0], [5, 5, 5]], 1.0, gelnet.Box.cube(10))
+    return lambda: gelnet.mechanics.minimize(f, potential=gelnet.mechanics.Morse())
+
+
+def _cli_unknown_cluster_option(tmp):
+    gelnet.io.write_gsd(tmp / "gel.gsd", [small_frame()])
+    return ["analyze", str(tmp / "gel.gsd"), "--out", str(tmp / "out"), "--quiet", "--cluster-options",
+            '{"nonsense": 1}']
+
+
 CASES = [
     Case("tables", "0-byte CSV", _empty_csv, E.EmptyNetworkError),
     Case("tables", "CSV holding only `#` comment lines", _comments_only_csv, E.EmptyNetworkError),
@@ -337,6 +384,17 @@ CASES = [
     Case("CLI", "`gelnet info DIR`", _cli_directory_input, E.NotAFileError, kind="cli"),
     Case("simulation", "`protocol.start` naming a trajectory of another system", _start_of_another_system,
          E.InvalidInputError),
+    Case("tables", "a second frame read from a table with no id column", _two_frames_no_ids, E.GelnetWarning,
+         kind="warning"),
+    Case("frames", "`typeid` 0.9 (not an integer)", _fractional_typeid, E.InvalidInputError),
+    Case("frames", "`Box(periodic=\"off\")`", _periodic_string, E.InvalidInputError),
+    Case("mechanics", "`shear_modulus` of confocal data (open box: per the centres' bounding region)",
+         _open_box_modulus, E.GelnetWarning, kind="warning"),
+    Case("mechanics", "`shear_modulus` of one confocal layer (open box thinner than a particle)", _one_layer_modulus,
+         E.InvalidInputError),
+    Case("mechanics", "`minimize`, two particles at the same position", _coincident_minimize, E.InvalidInputError),
+    Case("CLI", "`gelnet analyze --cluster-options '{\"nonsense\": 1}'`", _cli_unknown_cluster_option,
+         E.InvalidInputError, kind="cli"),
 ]
 
 

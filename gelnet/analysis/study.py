@@ -593,6 +593,7 @@ def analyze(  # over 120 lines: the docstring documents 22 parameters; the body 
     check_choice(ebc_backend, "ebc_backend", func, ("local", "dask"))
     check_choice(backend, "backend", func, ("serial", "processes", "dask"))
     store = resolve_cache(cache, func)
+    cluster_options = _check_cluster_options(cluster_options, func)
     if reference is not None:
         yielding = True
     quench = bool(quench and not yielding)  # with yielding the trajectory is analysed as recorded
@@ -624,6 +625,33 @@ def analyze(  # over 120 lines: the docstring documents 22 parameters; the body 
               "potential": repr(potential) if potential is not None else "Morse()",
               "cache": str(store.path) if store.enabled else None}
     return _analysis(ctx, params)
+
+
+#: Parameters of :func:`gelnet.topology.clusters` that :func:`analyze` sets itself (not in ``cluster_options``).
+_CLUSTER_OWN = ("network", "seed", "progress")
+
+
+def _check_cluster_options(options, func):
+    """``cluster_options`` as a dict of :func:`gelnet.topology.clusters` keywords, checked before any work."""
+    import inspect
+
+    from ..topology import clusters
+
+    if options is None:
+        return None
+    if not isinstance(options, dict):
+        raise InvalidInputError(f"The 'cluster_options' parameter of {func} must be a dict of keyword arguments of "
+                                f"gelnet.topology.clusters. Got {type(options).__name__} instead.")
+    allowed = [p for p in inspect.signature(clusters).parameters if p not in _CLUSTER_OWN]
+    own = sorted(set(options) & set(_CLUSTER_OWN))
+    if own:
+        raise InvalidInputError(f"The 'cluster_options' parameter of {func} cannot set {own}: {func} passes them "
+                                f"itself (seed: its 'seed' parameter, --seed on the command line).")
+    unknown = sorted(str(k) for k in options if k not in allowed)
+    if unknown:
+        raise InvalidInputError(f"The 'cluster_options' parameter of {func} has unknown keys {unknown}. Allowed: "
+                                f"{', '.join(allowed)} (gelnet.topology.clusters).")
+    return dict(options)
 
 
 def stages_for(classes=CLASSES, *, mechanics: bool = True, potential=None, quench: bool = False,

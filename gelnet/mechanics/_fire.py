@@ -237,7 +237,8 @@ class FireMinimizer:
             if same.size:
                 a, b = int(pi0[same[0]]), int(pj0[same[0]])
                 raise InvalidInputError(
-                    f"{self.func}: particles {a} and {b} (and {same.size - 1} more pairs) sit at the same position, so "
+                    f"{self.func}: particles {a} and {b}" + (f" (and {same.size - 1} more pairs)" if same.size > 1 else "")
+                    + " sit at the same position, so "
                     f"the force between them has no direction. Remove the duplicated particles (e.g. a tracking "
                     f"artefact: gelnet.topology.contact_network warns about overlaps) before minimising."
                 )

@@ -194,5 +194,5 @@ def test_coincident_particles_are_refused_not_divided_by():
     from gelnet.errors import InvalidInputError
 
     f = gelnet.Frame([[0, 0, 0], [0, 0, 0], [5, 5, 5]], 1.0, gelnet.Box(10, 10, 10))
-    with pytest.raises(InvalidInputError, match=r"particles 0 and 1 .* sit at the same position"):
+    with pytest.raises(InvalidInputError, match=r"particles 0 and 1 sit at the same position"):
         minimize(f, potential=Morse())

@@ -100,7 +100,13 @@ class Frame:
         if self.types is None:
             types = ("A",) if ntypes == 1 else tuple(chr(ord("A") + k) if k < 26 else f"T{k}" for k in range(ntypes))
         else:
+            if isinstance(self.types, (str, bytes)):
+                raise InvalidInputError(f"The 'types' parameter of Frame must be a sequence of type names, e.g. "
+                                        f"('S', 'L'). Got the string {self.types!r}.")
             types = tuple(str(t) for t in self.types)
+            if not all(types) or len(set(types)) != len(types):
+                raise InvalidInputError(f"The 'types' parameter of Frame must hold distinct, non-empty type names "
+                                        f"(typeid indexes them; GSD cannot store others). Got {list(types)}.")
         if n and (typeid.min() < 0 or typeid.max() >= len(types)):
             raise InvalidInputError(
                 f"The 'typeid' parameter of Frame must index 'types' ({len(types)} names). "

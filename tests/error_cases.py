@@ -343,6 +343,23 @@ def _cli_unknown_cluster_option(tmp):
             '{"nonsense": 1}']
 
 
+def _scene_name_with_path(tmp):
+    import gelnet.sim as gs
+
+    return lambda: gs.load_scene("demo").replace(name="../../elsewhere")
+
+
+def _scene_not_utf8(tmp):
+    import gelnet.sim as gs
+
+    (tmp / "scene.toml").write_bytes(b"\xff\xfe name = 1")
+    return lambda: gs.Scene.from_toml(tmp / "scene.toml")
+
+
+def _duplicate_types(tmp):
+    return lambda: gelnet.Frame([[0, 0, 0], [3, 0, 0]], 1.0, gelnet.Box.cube(10), typeid=[0, 1], types=("A", "A"))
+
+
 CASES = [
     Case("tables", "0-byte CSV", _empty_csv, E.EmptyNetworkError),
     Case("tables", "CSV holding only `#` comment lines", _comments_only_csv, E.EmptyNetworkError),
@@ -395,6 +412,10 @@ CASES = [
     Case("mechanics", "`minimize`, two particles at the same position", _coincident_minimize, E.InvalidInputError),
     Case("CLI", "`gelnet analyze --cluster-options '{\"nonsense\": 1}'`", _cli_unknown_cluster_option,
          E.InvalidInputError, kind="cli"),
+    Case("frames", "type names repeated (`types=(\"A\", \"A\")`)", _duplicate_types, E.InvalidInputError),
+    Case("simulation", "scene `name = \"../../elsewhere\"` (would leave runs/)", _scene_name_with_path,
+         E.InvalidInputError),
+    Case("simulation", "scene file that is not UTF-8", _scene_not_utf8, E.InvalidInputError),
 ]
 
 

@@ -396,6 +396,12 @@ class Scene:
         check_choice(self.fidelity, "fidelity", "Scene", FIDELITIES)
         if not isinstance(self.name, str) or not self.name:
             raise InvalidInputError(f"The 'name' parameter of Scene must be a non-empty str. Got {self.name!r} instead.")
+        if ("/" in self.name or "\\" in self.name or self.name in (".", "..")
+                or any(ord(c) < 32 or ord(c) == 127 for c in self.name)):
+            raise InvalidInputError(
+                f"The 'name' parameter of Scene names the run directory (runs/<name>-<id>), so it must be a plain name "
+                f"without path separators, '..' or control characters. Got {self.name!r} instead."
+            )
         if self.fidelity == "explicit" and not (self.system.solvent and self.interactions.dpd):
             raise InvalidInputError(
                 "Scene fidelity 'explicit' needs system.solvent = true and interactions.dpd = true (CM-DPD with solvent "
@@ -498,6 +504,9 @@ class Scene:
                 data = tomllib.load(fh)
         except tomllib.TOMLDecodeError as exc:
             raise InvalidInputError(f"The scene file {str(path)!r} is not valid TOML: {exc}.") from None
+        except UnicodeDecodeError as exc:
+            raise InvalidInputError(f"The scene file {str(path)!r} is not valid TOML: it is not UTF-8 text ({exc.reason} "
+                                    f"at byte {exc.start}).") from None
         data.setdefault("name", path.stem)
         return cls.from_dict(data)
 

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from ..box import Box
-from ..errors import CorruptFileError, InvalidInputError
+from ..errors import CorruptFileError, EmptyNetworkError, InvalidInputError, MissingFileError
 from ..frame import Frame
 from ._common import resolve_box, resolve_radius, type_table
 from ._gsd import GSD_MAGIC
@@ -171,6 +171,8 @@ class MDAnalysisReader:
             if mda_format is not None:
                 kwargs["format"] = mda_format
             args = (os.fspath(topology), self.path) if topology is not None else (self.path,)
+            if topology is not None and not os.path.exists(os.fspath(topology)):
+                raise MissingFileError(f"The topology file {os.fspath(topology)!r} does not exist. Check topology=.")
             try:
                 with _quiet():
                     self._universe = mda.Universe(*args, **kwargs)
@@ -183,7 +185,21 @@ class MDAnalysisReader:
                     + (f" with topology {os.fspath(topology)!r}" if topology is not None else "")
                     + f": {type(exc).__name__}: {exc}. Check topology=, topology_format= and mda_format=."
                 ) from exc
-        self._atoms = self._universe.select_atoms(select) if select else self._universe.atoms
+        if self.path is not None:
+            _check_dump_tail(self._universe, self.path)
+        self._atoms = self._universe.atoms
+        if select:
+            try:
+                self._atoms = self._universe.select_atoms(select)
+            except Exception as exc:  # MDAnalysis' SelectionError (and ValueError for malformed strings)
+                raise InvalidInputError(f"The selection {select!r} is not valid MDAnalysis selection syntax: {exc}. "
+                                        f"See MDAnalysis' selection language (e.g. select='name C*').") from None
+            if len(self._atoms) == 0:
+                raise EmptyNetworkError(
+                    f"The selection {select!r} matches none of the {len(self._universe.atoms)} atoms"
+                    + (f" of {self.path!r}" if self.path else "")
+                    + f". Atom names present: {_atom_names(self._universe)}."
+                )
         self.closed = False
 
     def __len__(self) -> int:
@@ -199,6 +215,38 @@ class MDAnalysisReader:
             with contextlib.suppress(Exception), _quiet():
                 self._universe.trajectory.close()
         self.closed = True
+
+
+def _check_dump_tail(universe, path) -> None:
+    """CorruptFileError when a LAMMPS dump ends in a cut-off frame: MDAnalysis indexes only the complete frames and
+    would silently drop it (a run killed mid-write), so the "last frame" read would be an earlier one."""
+    traj = universe.trajectory
+    offsets = getattr(traj, "_offsets", None)
+    if type(traj).__name__ != "DumpReader" or not offsets:
+        return
+    with __import__("builtins").open(path, "rb") as fh:
+        fh.seek(int(offsets[-1]))
+        tail = fh.read()
+    lines = tail.splitlines()
+    try:
+        n = int(lines[3])
+    except (IndexError, ValueError):
+        return
+    extra = lines[9 + n:]
+    if any(line.strip() for line in extra):
+        raise CorruptFileError(
+            f"The LAMMPS dump {path!r} ends in an incomplete frame after its {len(offsets)} complete ones ("
+            f"{len(extra)} lines of a frame cut off mid-write?). Remove the partial frame, or restore the file."
+        )
+
+
+def _atom_names(universe) -> str:
+    """Up to 10 distinct atom names of a universe (for messages), or a note that it has none."""
+    try:
+        names = sorted(set(universe.atoms.names.tolist()))
+    except Exception:  # a topology without names (MDAnalysis' NoDataError)
+        return "none (the topology has no atom names)"
+    return str(names[:10]) + (" ..." if len(names) > 10 else "")
 
 
 def _collect_leaked_handles() -> None:

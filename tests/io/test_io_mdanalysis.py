@@ -123,3 +123,44 @@ def test_corrupt_input_file(tmp_path):
     path.write_bytes(b"\x00\x01 not a pdb \xff" * 10)
     with pytest.raises(gelnet.errors.GelnetError):
         gelnet.io.read_frame(path, radius=1.0)
+
+
+def _dump(n_frames, n=2):
+    out = []
+    for k in range(n_frames):
+        out += ["ITEM: TIMESTEP", str(100 * k), "ITEM: NUMBER OF ATOMS", str(n), "ITEM: BOX BOUNDS pp pp pp",
+                "0 10", "0 10", "0 10", "ITEM: ATOMS id type x y z"]
+        out += [f"{a + 1} 1 {2.0 * a + 0.1 * k} 0 0" for a in range(n)]
+    return out
+
+
+@pytest.mark.filterwarnings("ignore::UserWarning")
+def test_lammps_dump_cut_mid_frame_is_corrupt_not_one_frame_short(tmp_path):
+    """MDAnalysis indexes the complete frames only: a dump cut inside its last frame would read as one frame shorter
+    and its 'last frame' would be an earlier one (a run killed mid-write)."""
+    from gelnet.errors import CorruptFileError
+
+    good = tmp_path / "good.lammpstrj"
+    good.write_text("\n".join(_dump(3)) + "\n")
+    with gelnet.io.open(good, radius=1.0) as t:
+        assert len(t) == 3
+    lines = _dump(3)
+    for cut in (2, 9, 10):  # inside the header, right after it, one atom line in
+        bad = tmp_path / f"cut{cut}.lammpstrj"
+        bad.write_text("\n".join(lines[: 2 * 11 + cut]) + "\n")
+        with pytest.raises(CorruptFileError, match="ends in an incomplete frame after its 2 complete ones"):
+            gelnet.io.open(bad, radius=1.0)
+
+
+@pytest.mark.filterwarnings("ignore::UserWarning")
+def test_bad_selection_and_missing_topology(tmp_path):
+    from gelnet.errors import EmptyNetworkError, MissingFileError
+
+    path = tmp_path / "g.lammpstrj"
+    path.write_text("\n".join(_dump(1)) + "\n")
+    with pytest.raises(InvalidInputError, match="not valid MDAnalysis selection syntax"):
+        gelnet.io.read_frame(path, radius=1.0, select="nonsense ((")
+    with pytest.raises(EmptyNetworkError, match="matches none of the 2 atoms"):
+        gelnet.io.read_frame(path, radius=1.0, select="type 7")
+    with pytest.raises(MissingFileError, match="topology file .*nope.psf' does not exist"):
+        gelnet.io.read_frame(path, radius=1.0, topology=tmp_path / "nope.psf")

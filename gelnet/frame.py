@@ -168,6 +168,14 @@ class Frame:
                     f"Got shape {idx.shape} instead."
                 )
             idx = np.flatnonzero(idx)
+        elif idx.dtype.kind not in "iu" or idx.ndim != 1:
+            raise InvalidInputError(f"The 'mask' parameter of Frame.select must be a bool array of shape "
+                                    f"({self.n_particles},) or a 1-D array of particle indices. Got {mask!r}.")
+        elif idx.size and (idx.min() < -self.n_particles or idx.max() >= self.n_particles):
+            raise InvalidInputError(f"Frame.select: index {int(idx.max() if idx.max() >= self.n_particles else idx.min())} "
+                                    f"is out of range for a frame of {self.n_particles} particles.")
+        elif len(np.unique(idx % max(self.n_particles, 1))) != len(idx):
+            raise InvalidInputError("Frame.select: the indices repeat a particle; a frame holds each particle once.")
 
         def take(a):
             return None if a is None else a[idx]

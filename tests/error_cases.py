@@ -360,6 +360,43 @@ def _duplicate_types(tmp):
     return lambda: gelnet.Frame([[0, 0, 0], [3, 0, 0]], 1.0, gelnet.Box.cube(10), typeid=[0, 1], types=("A", "A"))
 
 
+def _select_out_of_range(tmp):
+    return lambda: small_frame().select(np.array([10]))
+
+
+def _neighbors_out_of_range(tmp):
+    net = gelnet.topology.ContactNetwork.from_edges([0], [1])
+    return lambda: net.neighbors(5)
+
+
+def _box_word(tmp):
+    df = pd.DataFrame({"x": [0.0], "y": [0.0], "z": [0.0], "radius": [1.0]})
+    return lambda: gelnet.io.read_frame(df, box="cube")
+
+
+def _agreement_lengths(tmp):
+    return lambda: gelnet.topology.partition_agreement([0, 0, 1], [0, 1])
+
+
+def _percolation_no_frame(tmp):
+    net = gelnet.topology.ContactNetwork.from_edges([0], [1])
+    return lambda: gelnet.topology.percolation_dimension(net)
+
+
+def _summary_not_object(tmp):
+    from gelnet.analysis.study import Analysis
+
+    out = tmp / "an"
+    out.mkdir()
+    (out / "summary.json").write_text("[]")
+    return lambda: Analysis.read(out)
+
+
+def _cli_simulate_out_file(tmp):
+    (tmp / "run").write_text("an earlier file")
+    return ["simulate", "--scene", "demo", "--out", str(tmp / "run"), "--quiet"]
+
+
 CASES = [
     Case("tables", "0-byte CSV", _empty_csv, E.EmptyNetworkError),
     Case("tables", "CSV holding only `#` comment lines", _comments_only_csv, E.EmptyNetworkError),
@@ -416,6 +453,16 @@ CASES = [
     Case("simulation", "scene `name = \"../../elsewhere\"` (would leave runs/)", _scene_name_with_path,
          E.InvalidInputError),
     Case("simulation", "scene file that is not UTF-8", _scene_not_utf8, E.InvalidInputError),
+    Case("frames", "`Frame.select([10])` on 3 particles", _select_out_of_range, E.InvalidInputError),
+    Case("frames", "`read_frame(..., box=\"cube\")`", _box_word, E.InvalidInputError),
+    Case("networks", "`ContactNetwork.neighbors(5)` of a 2-particle network", _neighbors_out_of_range,
+         E.InvalidInputError),
+    Case("networks", "`percolation_dimension` of a network without a frame", _percolation_no_frame,
+         E.InvalidInputError),
+    Case("clusters", "`partition_agreement` of partitions of different lengths", _agreement_lengths,
+         E.InvalidInputError),
+    Case("outputs", "analysis directory whose summary.json is a JSON list", _summary_not_object, E.CorruptFileError),
+    Case("CLI", "`gelnet simulate --out FILE` (an existing file)", _cli_simulate_out_file, E.OutputError, kind="cli"),
 ]
 
 

@@ -301,6 +301,9 @@ class Analysis:
             summary = json.loads((p / "summary.json").read_text())
         except (ValueError, UnicodeDecodeError) as exc:
             raise CorruptFileError(f"'{p / 'summary.json'}' is damaged ({exc}). Rerun gelnet analyze with --out {p}.") from None
+        if not isinstance(summary, dict):
+            raise CorruptFileError(f"'{p / 'summary.json'}' holds a JSON {type(summary).__name__}, not gelnet's summary "
+                                   f"object. Rerun gelnet analyze with --out {p}.")
         tables = {}
         for name in TABLES:
             f = p / f"{name}.csv"

@@ -42,7 +42,10 @@ def resolve_box(box, func: str) -> Box | None:
     """``box=`` as a Box: a Box, HOOMD's six numbers (or three lengths), or a 3x3 matrix (columns = box vectors)."""
     if box is None or isinstance(box, Box):
         return box
-    arr = np.asarray(box, dtype=np.float64)
+    try:
+        arr = np.asarray(box, dtype=np.float64)
+    except (TypeError, ValueError):
+        arr = np.zeros(0)
     if arr.shape == (3,):
         return Box(*arr)
     if arr.shape == (6,):

@@ -91,7 +91,7 @@ def main_simulate(argv: list[str] | None = None) -> int:
                   file=sys.stderr)
             return 130
     except GelnetError as exc:
-        print(f"gelnet simulate: error: {exc}", file=sys.stderr)
+        print(f"gelnet simulate: {type(exc).__name__}: {exc}", file=sys.stderr)
         return 2 if isinstance(exc, ValueError) else 1
     if not args.quiet:
         summary = _summary(result)

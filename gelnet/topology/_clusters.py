@@ -399,6 +399,9 @@ def gaussian_mixture_bic(
     func = "gaussian_mixture_bic"
     X = check_array(points, "points", func, shape=(None, None))
     n = len(X)
+    if n < 2 or X.shape[1] < 1:
+        raise InvalidInputError(f"gaussian_mixture_bic needs at least 2 points of at least 1 dimension. Got points of "
+                                f"shape {X.shape}.")
     check_choice(k_search, "k_search", func, _K_SEARCHES)
     k_min = check_int(k_min, "k_min", func, low=1, high=max(n, 1))
     if k_max is None:
@@ -1293,8 +1296,8 @@ def partition_agreement(reference, other) -> np.ndarray:
     """
     from scipy.sparse import coo_matrix
 
-    a = np.asarray(reference, dtype=np.int64)
-    b = np.asarray(other, dtype=np.int64)
+    a = check_array(reference, "reference", "partition_agreement", shape=(None,), dtype=np.int64)
+    b = check_array(other, "other", "partition_agreement", shape=(len(a),), dtype=np.int64)
     out = np.full(len(a), np.nan)
     ok = (a >= 0) & (b >= 0)
     if not ok.any():

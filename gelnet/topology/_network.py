@@ -182,6 +182,9 @@ class ContactNetwork:
 
     def neighbors(self, p: int) -> np.ndarray:
         """Sorted neighbours of particle ``p``."""
+        if isinstance(p, (bool, np.bool_)) or not isinstance(p, (int, np.integer)) or not 0 <= p < self.n_particles:
+            raise InvalidInputError(f"The 'p' parameter of ContactNetwork.neighbors must be a particle index in 0 .. "
+                                    f"{self.n_particles - 1}. Got {p!r} instead.")
         return self.indices[self.indptr[p] : self.indptr[p + 1]]
 
     def bond_id(self, a, b) -> np.ndarray:

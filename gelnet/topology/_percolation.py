@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._validation import check_float
+from ..errors import InvalidInputError
 from ._contacts import contact_network
 from ._network import ContactNetwork
 
@@ -42,6 +43,12 @@ def percolation_dimension(network: ContactNetwork) -> int:
     >>> percolation_dimension(net)
     1
     """
+    if not isinstance(network, ContactNetwork) or network.frame is None:
+        raise InvalidInputError(
+            "percolation_dimension needs a ContactNetwork built from a frame (contact_network(frame)): whether a "
+            "cluster wraps through the box depends on the bond vectors across periodic faces. Got "
+            + (f"a network without a frame." if isinstance(network, ContactNetwork) else f"{type(network).__name__}.")
+        )
     return _percolation(network)[0]
 
 

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from ..._validation import check_choice
-from ...errors import InvalidInputError, MissingDependencyError
+from ...errors import InvalidInputError, MissingDependencyError, OutputError
 from ..protocol import build_system, initial_state, stages
 from ..rundir import (SimulationResult, check_fresh_out, check_same_run, default_out, finished_run, gsd_frame,
                       log_entries, result)
@@ -94,6 +94,9 @@ class Engine(ABC):
             done = finished_run(out, scene, sum(s.n_steps for s in stages(scene)))
             if done is not None:
                 return done
+        if out.exists() and not out.is_dir():
+            raise OutputError(f"The run directory {str(out)!r} is an existing file, not a directory. Pass --out (out=) "
+                              f"naming a directory, or move the file.")
         out.mkdir(parents=True, exist_ok=True)
         return self.execute(scene, out, setup, resume=resume, progress=progress)
 

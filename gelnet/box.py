@@ -205,6 +205,7 @@ class Box:
     def bounding(cls, positions, *, padding: float = 0.0) -> "Box":
         """An open (non-periodic) box that encloses ``positions`` plus ``padding`` on every side."""
         pos = check_array(positions, "positions", "Box.bounding", shape=(None, 3))
+        padding = check_float(padding, "padding", "Box.bounding", low=0.0)
         if len(pos) == 0:
             raise InvalidInputError("Box.bounding needs at least one position to bound. Got an empty array.")
         with np.errstate(over="ignore", invalid="ignore", under="ignore"):
@@ -304,7 +305,10 @@ class Box:
         Returns the wrapped (N, 3) positions and, with ``return_images``, the (N, 3)
         int images ``n`` such that ``unwrapped = wrapped + matrix @ n``.
         """
-        pos = np.asarray(positions, dtype=np.float64)
+        pos = check_array(positions, "positions", "Box.wrap", finite=False)
+        if pos.ndim == 0 or pos.shape[-1] != 3:
+            raise InvalidInputError(f"The 'positions' parameter of Box.wrap must have shape (..., 3). Got shape "
+                                    f"{pos.shape} instead.")
         s = self.fractional(pos)
         images = np.zeros(s.shape, dtype=np.int64)
         for k in range(3):

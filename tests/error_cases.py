@@ -397,6 +397,20 @@ def _cli_simulate_out_file(tmp):
     return ["simulate", "--scene", "demo", "--out", str(tmp / "run"), "--quiet"]
 
 
+def _slice_step_zero(tmp):
+    gelnet.io.write_gsd(tmp / "t.gsd", [small_frame(), small_frame()])
+    traj = gelnet.io.open(tmp / "t.gsd")
+    return lambda: traj[::0]
+
+
+def _negative_padding(tmp):
+    return lambda: gelnet.Box.bounding(np.zeros((2, 3)), padding=-10)
+
+
+def _negative_seed(tmp):
+    return lambda: gelnet.analyze(small_frame(), seed=-3)
+
+
 CASES = [
     Case("tables", "0-byte CSV", _empty_csv, E.EmptyNetworkError),
     Case("tables", "CSV holding only `#` comment lines", _comments_only_csv, E.EmptyNetworkError),
@@ -463,6 +477,9 @@ CASES = [
          E.InvalidInputError),
     Case("outputs", "analysis directory whose summary.json is a JSON list", _summary_not_object, E.CorruptFileError),
     Case("CLI", "`gelnet simulate --out FILE` (an existing file)", _cli_simulate_out_file, E.OutputError, kind="cli"),
+    Case("frames", "`traj[::0]`", _slice_step_zero, E.InvalidInputError),
+    Case("frames", "`Box.bounding(..., padding=-10)`", _negative_padding, E.InvalidInputError),
+    Case("analysis", "`analyze(..., seed=-3)` (checked before any work)", _negative_seed, E.InvalidInputError),
 ]
 
 

@@ -32,7 +32,7 @@ import numpy as np
 
 from .._atomic import atomic_directory, check_manifest, check_output_dir, write_table, write_text
 from .._cache import file_digest, resolve_cache
-from .._validation import check_choice, check_float, check_int
+from .._validation import check_choice, check_float, check_int, check_rng
 from .._version import __version__
 from ..classes import FIGURE_CLASSES
 from ..errors import CorruptFileError, FrameIndexError, InvalidInputError, MissingFileError
@@ -596,6 +596,7 @@ def analyze(  # over 120 lines: the docstring documents 22 parameters; the body 
     check_choice(ebc_backend, "ebc_backend", func, ("local", "dask"))
     check_choice(backend, "backend", func, ("serial", "processes", "dask"))
     store = resolve_cache(cache, func)
+    check_rng(seed, func)  # checked before any work (a Generator is not consumed)
     cluster_options = _check_cluster_options(cluster_options, func)
     if reference is not None:
         yielding = True
@@ -654,6 +655,14 @@ def _check_cluster_options(options, func):
     if unknown:
         raise InvalidInputError(f"The 'cluster_options' parameter of {func} has unknown keys {unknown}. Allowed: "
                                 f"{', '.join(allowed)} (gelnet.topology.clusters).")
+    from ..topology._clusters import METHODS, PRESETS
+
+    if "n_seeds" in options:
+        check_int(options["n_seeds"], "n_seeds", f"{func} (cluster_options)", low=1)
+    if "preset" in options:
+        check_choice(options["preset"], "preset", f"{func} (cluster_options)", tuple(PRESETS))
+    if "method" in options:
+        check_choice(options["method"], "method", f"{func} (cluster_options)", METHODS)
     return dict(options)
 
 

@@ -69,6 +69,8 @@ class Trajectory:
             self._check_open()
             return self._reader.read_frame(self._resolve(index))
         if isinstance(index, slice):
+            if index.step == 0:
+                raise InvalidInputError("A trajectory slice step cannot be zero. Use traj[::k] with k != 0.")
             return Trajectory(self._reader, path=self.path, format=self.format, options=self.options, indices=self.indices[index])
         arr = np.asarray(index)
         if arr.ndim == 1 and (arr.dtype.kind in "iu" or arr.size == 0):

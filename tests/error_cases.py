@@ -411,6 +411,16 @@ def _negative_seed(tmp):
     return lambda: gelnet.analyze(small_frame(), seed=-3)
 
 
+def _dataframe_typo_option(tmp):
+    df = pd.DataFrame({"x": [0.0], "y": [0.0], "z": [0.0], "radius": [1.0]})
+    return lambda: gelnet.io.read_frame(df, radiuss=2.0)
+
+
+def _gsd_unknown_option(tmp):
+    gelnet.io.write_gsd(tmp / "t.gsd", [small_frame()])
+    return lambda: gelnet.io.read_frame(tmp / "t.gsd", radiuss=2.0)
+
+
 CASES = [
     Case("tables", "0-byte CSV", _empty_csv, E.EmptyNetworkError),
     Case("tables", "CSV holding only `#` comment lines", _comments_only_csv, E.EmptyNetworkError),
@@ -480,6 +490,9 @@ CASES = [
     Case("frames", "`traj[::0]`", _slice_step_zero, E.InvalidInputError),
     Case("frames", "`Box.bounding(..., padding=-10)`", _negative_padding, E.InvalidInputError),
     Case("analysis", "`analyze(..., seed=-3)` (checked before any work)", _negative_seed, E.InvalidInputError),
+    Case("tables", "`read_frame(DataFrame, radiuss=2.0)` (a typo: was silently ignored)", _dataframe_typo_option,
+         E.InvalidInputError),
+    Case("GSD", "`read_frame(\"t.gsd\", radiuss=2.0)`", _gsd_unknown_option, E.InvalidInputError),
 ]
 
 

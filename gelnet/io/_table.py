@@ -402,11 +402,25 @@ class TableReader:
     def __init__(self, source, *, radius=None, columns=None, scale=None, box=None, radius_scale: float = 1.0, sep=None,
                  **read_kwargs):
         if type(source).__module__.startswith("pandas"):
+            extra = sorted(read_kwargs) + (["sep"] if sep is not None else [])
+            if extra:
+                raise InvalidInputError(
+                    f"The table reader of a DataFrame takes no option {', '.join(map(repr, extra))} (file-reading "
+                    f"keywords of pandas.read_csv do not apply). Its options: radius, columns, scale, box, radius_scale."
+                )
             self.path = None
             df = source
         else:
             self.path = os.fspath(source)
-            df = read_table(self.path, sep=sep, **read_kwargs)
+            try:
+                df = read_table(self.path, sep=sep, **read_kwargs)
+            except TypeError as exc:
+                if "unexpected keyword" not in str(exc):
+                    raise
+                raise InvalidInputError(
+                    f"The table reader takes radius, columns, scale, box, radius_scale, sep and the keywords of "
+                    f"pandas.read_csv / read_parquet; {exc}."
+                ) from None
         self._table = _Table(df, radius=radius, columns=columns, scale=scale, box=box, radius_scale=radius_scale)
         self.closed = False
 

@@ -152,6 +152,23 @@ class Trajectory:
         return f"Trajectory({where}format={self.format!r}, n_frames={len(self)})"
 
 
+def _check_options(spec, options) -> None:
+    """InvalidInputError naming the reader's options when ``options`` has a keyword its opener does not take."""
+    import inspect
+
+    try:
+        params = inspect.signature(spec.opener).parameters
+    except (TypeError, ValueError):  # a builtin or C opener: let it check its own keywords
+        return
+    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
+        return
+    takes = [n for n, p in params.items() if p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD)][1:]
+    unknown = sorted(set(options) - set(takes))
+    if unknown:
+        raise InvalidInputError(f"The {spec.name!r} reader takes no option {', '.join(map(repr, unknown))}. Its "
+                                f"options: {', '.join(takes) or 'none'} (docs/io.md).")
+
+
 def open(path, format: str | None = None, **options) -> Trajectory:  # noqa: A001 - the public name is fixed by DESIGN.md
     """Open a trajectory file (or a table) as a lazy :class:`Trajectory` of Frames.
 
@@ -194,6 +211,7 @@ def open(path, format: str | None = None, **options) -> Trajectory:  # noqa: A00
     """
     fmt, source = _resolve_source(path, format)
     spec = get_reader(fmt)
+    _check_options(spec, options)
     reader = spec.opener(source, **options)
     return Trajectory(
         reader, path=source if isinstance(source, (str, os.PathLike)) else None, format=spec.name, options=options

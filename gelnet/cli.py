@@ -37,6 +37,27 @@ def _say(args, *msg):
         print(*msg, file=sys.stderr, flush=True)
 
 
+def _radius_arg(text: str):
+    """--radius: a float, or 'NAME=R,NAME=R' (a mapping type name -> radius, as radius= takes)."""
+    import argparse
+
+    try:
+        return float(text)
+    except ValueError:
+        pass
+    out = {}
+    for part in text.split(","):
+        name, eq, value = part.partition("=")
+        try:
+            if not eq or not name.strip():
+                raise ValueError
+            out[name.strip()] = float(value)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"{text!r} is neither a number nor a list of type=radius pairs like 'S=1,L=2'") from None
+    return out
+
+
 def _reader_options(args) -> dict:
     opts = {}
     if getattr(args, "radius", None) is not None:
@@ -289,7 +310,8 @@ def _parser() -> argparse.ArgumentParser:
     def reader_args(p):
         p.add_argument("file", help="trajectory or table (GSD, anything MDAnalysis/mdtraj reads, CSV/parquet)")
         p.add_argument("--format", default=None, help="reader name, overriding detection")
-        p.add_argument("--radius", type=float, default=None, help="particle radius for formats without radii")
+        p.add_argument("--radius", type=_radius_arg, default=None,
+                       help="particle radius for formats without radii: a number, or per type 'S=1,L=2'")
 
     p = sub.add_parser("info", help="summarise a trajectory")
     reader_args(p)

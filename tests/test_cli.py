@@ -131,3 +131,19 @@ def test_unknown_format_exit_code(tmp_path, capsys):
     assert main(["info", str(bad)]) == 1
     err = capsys.readouterr().err
     assert "UnknownFormatError" in err
+
+
+def test_radius_per_type_on_the_command_line(tmp_path, capsys):
+    import json
+
+    import pandas as pd
+
+    from gelnet.cli import main
+
+    path = tmp_path / "typed.csv"
+    pd.DataFrame({"x": [0.0, 3.0, 6.0], "y": 0.0, "z": 0.0, "type": ["S", "L", "S"]}).to_csv(path, index=False)
+    assert main(["info", str(path), "--radius", "S=1,L=1.5"]) == 0
+    assert json.loads(capsys.readouterr().out)["radii"] == [1.0, 1.5]
+    with pytest.raises(SystemExit):
+        main(["info", str(path), "--radius", "S1"])
+    assert "neither a number nor a list of type=radius pairs" in capsys.readouterr().err

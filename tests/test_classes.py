@@ -83,7 +83,7 @@ def test_a_new_class_is_one_registry_line(monkeypatch):
     monkeypatch.setattr(C, "REGISTRY", C.REGISTRY + (ll,))
     pos = np.array([[x, y, z] for x in range(4) for y in range(4) for z in range(4)], float) * 2.0  # touching SC
     frame = gelnet.Frame(pos, np.ones(len(pos)), gelnet.Box(8, 8, 8),
-                         types=np.where(np.arange(len(pos)) % 3 == 0, "L", "S"))
+                         typeid=(np.arange(len(pos)) % 3 == 0).astype(int), types=("S", "L"))
     t = bond_table(frame, classes=("tetrahedra",))
     kind = t["kind"].astype(str).to_numpy()
     assert "is_LL" in t and np.array_equal(t["is_LL"].to_numpy(), kind == "LL") and (kind == "LL").any()

@@ -174,8 +174,9 @@ def check_output_dir(path, *, owned: tuple = (), owned_suffixes: tuple = ()) -> 
     """Check an output directory before any work.
 
     The destination may be absent, an empty directory, or an earlier output of the same writer (a directory
-    holding only ``owned`` names or names with ``owned_suffixes``, plus ``manifest.json``), which is replaced as
-    a whole. Anything else is refused, so that no user file is ever deleted.
+    holding its ``manifest.json`` and only files that manifest lists, each an ``owned`` name or with one of
+    ``owned_suffixes``), which is replaced as a whole. Anything else is refused, so that no user file is ever
+    deleted (a user's own .png or .csv in a directory without a manifest included).
 
     Raises
     ------
@@ -189,18 +190,30 @@ def check_output_dir(path, *, owned: tuple = (), owned_suffixes: tuple = ()) -> 
             f"another --out."
         )
     if path.is_dir():
+        entries = list(path.iterdir())
+        listed_files = _manifest_files(path) if entries else set()
         foreign = sorted(
-            e.name for e in path.iterdir()
-            if not (e.is_file() and (e.name in owned or e.name == MANIFEST or e.name.endswith(tuple(owned_suffixes))))
-        )
+            e.name for e in entries
+            if not (e.is_file() and (e.name == MANIFEST or (
+                e.name in listed_files and (e.name in owned or e.name.endswith(tuple(owned_suffixes)))))))
         if foreign:
             listed = ", ".join(foreign[:5]) + (", ..." if len(foreign) > 5 else "")
+            why = ("" if (path / MANIFEST).is_file() else
+                   f" (it has no {MANIFEST}, so it is no earlier gelnet output of this kind)")
             raise OutputError(
-                f"The output directory '{path}' holds files gelnet did not write ({listed}); it is replaced as a "
+                f"The output directory '{path}' holds files gelnet did not write ({listed}){why}; it is replaced as a "
                 f"whole, so give an empty or new directory as --out."
             )
     _writable_ancestor(path / "x", "the directory")
     return path
+
+
+def _manifest_files(directory: Path) -> set:
+    """Names listed in a directory's manifest.json (empty when it has none or it is not a gelnet manifest)."""
+    try:
+        return set(dict(json.loads((directory / MANIFEST).read_text())["files"]))
+    except (OSError, ValueError, KeyError, TypeError, UnicodeDecodeError):
+        return set()
 
 
 def _sha256(path: Path) -> str:

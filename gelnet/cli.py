@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -255,8 +256,14 @@ def _cmd_demo(args) -> int:
         summary = analyze_frame(trajs[-1], out / "analysis", delta=args.delta, seed=0 if args.seed is None else args.seed,
                                 quiet=args.quiet, quench=True)
     finally:
-        if warmup is not None and warmup.poll() is None:
-            warmup.terminate()
+        if warmup is not None:
+            if warmup.poll() is None:
+                warmup.terminate()
+            try:  # reap it: an unreaped child is a ResourceWarning when its Popen is collected
+                warmup.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                warmup.kill()
+                warmup.wait()
     print(json.dumps(summary, indent=2, default=str))
     _say(args, f"demo gel: {trajs[-1]}; analysis: {out / 'analysis'}")
     return 0

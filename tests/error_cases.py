@@ -277,6 +277,14 @@ def _cli_report_out_file(tmp):
     return ["report", str(tmp / "analysis"), "--out", str(tmp / "report")]
 
 
+def _cli_report_user_pictures(tmp):
+    (tmp / "mydata").mkdir()
+    (tmp / "mydata" / "photo.png").write_bytes(b"\x89PNG user's own")
+    (tmp / "mydata" / "precious.csv").write_text("a,b\n1,2\n")
+    (tmp / "analysis").mkdir()
+    return ["report", str(tmp / "analysis"), "--out", str(tmp / "mydata")]
+
+
 def _cli_demo_out_file(tmp):
     (tmp / "demo").write_text("an earlier file")
     return ["demo", "--out", str(tmp / "demo"), "--quiet"]
@@ -459,6 +467,8 @@ CASES = [
          kind="cli"),
     Case("CLI", "`gelnet report --out FILE` (an existing file)", _cli_report_out_file, E.OutputError, kind="cli"),
     Case("CLI", "`gelnet demo --out FILE` (an existing file)", _cli_demo_out_file, E.OutputError, kind="cli"),
+    Case("CLI", "`gelnet report --out DIR` holding the user's own .png and .csv (no manifest; they were deleted)",
+         _cli_report_user_pictures, E.OutputError, kind="cli"),
     Case("CLI", "`gelnet info DIR`", _cli_directory_input, E.NotAFileError, kind="cli"),
     Case("simulation", "`protocol.start` naming a trajectory of another system", _start_of_another_system,
          E.InvalidInputError),

@@ -613,6 +613,10 @@ def build_pairs(pos, typ, radii, box, tab, skin):
 # ---------------------------------------------------------------------- wrapping and Lees-Edwards
 @njit(cache=True, inline="always")
 def _wrap_one(p, pos, vel, image, Lx, Ly, Lz, xy, rate):
+    # a blown-up particle (NaN, inf, or many boxes away) is left alone: the loops below would never end, and
+    # run_steps stops on the displacement it reports (the caller raises SimulationError)
+    if not (abs(pos[p, 0]) + abs(pos[p, 1]) + abs(pos[p, 2]) < 16.0 * (Lx + Ly + Lz)):
+        return
     while pos[p, 2] >= 0.5 * Lz:
         pos[p, 2] -= Lz
         image[p, 2] += 1
@@ -719,6 +723,11 @@ def run_steps(pos, vel, force, image, typ, radii, mass, zeta, pi, pj, disp, box,
             if flip_tilt(image, box):
                 state[5] += 1
         dmax2 = _kick_drift_wrap(pos, vel, force, image, mass, disp, box, vrate, dt)
+        if not (dmax2 < 0.0625 * min(box[0], Ly, box[2]) ** 2):
+            # unstable: a particle moved a quarter box since the last pair-list build (or to NaN); stop here,
+            # the energy NaN tells the caller (SimulationError), before a pair list is built from such positions
+            state[4] = np.nan
+            return pi, pj
         if 2.0 * np.sqrt(dmax2) + abs(state[0] - state[2]) * Ly >= skin:
             pi, pj = build_pairs(pos, typ, radii, box, tab, skin)
             disp[:] = 0.0

@@ -352,3 +352,12 @@ def test_resuming_a_finished_run_touches_nothing(tmp_path):
     # another scene's run is still refused
     with pytest.raises(gs.SimulationError, match="holds run"):
         gs.run(sc.replace(**{"protocol.seed": 99}), out=out, resume=True)
+
+
+@pytest.mark.filterwarnings("ignore::gelnet.errors.GelnetWarning")
+def test_a_blown_up_integration_stops_with_an_error_not_a_hang(tmp_path):
+    """kT = 1e6 throws colloids many boxes per step: the wrap loops never ended (NaN/inf positions) and the run hung.
+    It must stop at the first such step with SimulationError."""
+    sc = tiny(**{"interactions.kT": 1e6, "protocol.equilibrate": 0.0, "protocol.gelate": 0.2})
+    with pytest.raises(gs.SimulationError, match="became unstable at step"):
+        gs.run(sc, out=tmp_path / "run", progress=False)

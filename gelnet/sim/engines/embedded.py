@@ -204,7 +204,9 @@ class EmbeddedRun(RunState):
                     t0 = time.perf_counter()
                     self._steps(m)
                     tuner.record(k, (time.perf_counter() - t0) / m)
-        if not np.all(np.isfinite(self.pos[:4])) or not np.isfinite(self.state[4]):
+                    if not np.isfinite(self.state[4]):  # run_steps stopped on an unstable step
+                        break
+        if not np.all(np.isfinite(self.pos)) or not np.isfinite(self.state[4]):
             raise SimulationError(
                 f"The integration became unstable at step {self.step} (non-finite positions or energy). "
                 "Lower protocol.dt or check the interactions."

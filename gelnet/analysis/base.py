@@ -214,6 +214,13 @@ class FrameAnalysis:
     func: str = "FrameAnalysis"
     #: Whether the selected frames must be strictly increasing (analyses that follow bonds in time).
     increasing: bool = False
+
+    def _default_start(self):
+        """First frame of the default selection (None: the first of the trajectory)."""
+        return None
+
+    def _check_selection(self, idx) -> None:
+        """Refuse a selection this analysis cannot use (after :meth:`_setup`)."""
     #: Frames per task in the parallel backends (None: about 4 contiguous blocks per worker).
     chunk_size: int | None = None
 
@@ -273,9 +280,12 @@ class FrameAnalysis:
         src = as_source(self._trajectory, func, open_options=self._open_options)
         try:
             self._setup(src)
+            if start is None and frames is None:
+                start = self._default_start()
             idx = select_frames(len(src), func, start=start, stop=stop, step=step, frames=frames)
             if self.increasing and len(idx) > 1 and np.any(np.diff(idx) <= 0):
                 raise InvalidInputError(f"{func} follows bonds in time: the selected frames must be strictly increasing.")
+            self._check_selection(idx)
             self.frames = idx
             context = self._prepare(src, idx)
             per_frame = map_frames(type(self)._single_frame, src, idx, context, backend=backend, n_jobs=n_jobs,

@@ -2,13 +2,14 @@ r"""Reference bonds through a shear run: survival per class, fabric tensor and b
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..analysis.base import FramePool, aligned, match_ids
 from .._validation import check_array, check_choice, check_float
-from ..errors import EmptyNetworkError, InvalidInputError
+from ..errors import EmptyNetworkError, GelnetWarning, InvalidInputError
 from ..frame import Frame
 from ._classes import resolve_classes
 from ._kinematics import affine_map, pair_separations
@@ -177,7 +178,18 @@ def _bond_worker(frame: Frame, ctx: dict, k: int):
 def _threshold(threshold, network, delta, func):
     if threshold is None:
         threshold = network.delta if np.isfinite(network.delta) else delta
-    return check_float(threshold, "threshold", func)
+    thr = check_float(threshold, "threshold", func, low=0.0)
+    h = getattr(network, "h", None)
+    if h is not None and len(h):
+        over = int(np.count_nonzero(np.asarray(h) > thr))
+        if over:
+            warnings.warn(
+                f"{func}: {over} of the {len(h)} reference bonds already have a gap above the break threshold "
+                f"{thr:g} in the reference frame (the network was built with delta = {network.delta:g}), so they count "
+                f"as broken at zero strain. Use a threshold >= delta, or build the network with delta <= threshold.",
+                GelnetWarning, stacklevel=4,
+            )
+    return thr
 
 
 # ---------------------------------------------------------------------- bond survival

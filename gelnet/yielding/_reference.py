@@ -63,6 +63,18 @@ class ReferenceAnalysis(FrameAnalysis):
         n = len(source)
         self.reference = check_int(self._reference, "reference", self.func, low=-n, high=n - 1) % n
 
+    def _default_start(self):
+        # bonds are followed in time from the reference on: frames before it are not "after the reference"
+        return self.reference if self.increasing else None
+
+    def _check_selection(self, idx) -> None:
+        if self.increasing and len(idx) and int(np.min(idx)) < self.reference:
+            raise InvalidInputError(
+                f"{self.func} follows the reference frame's bonds forward in time, but the selection starts at frame "
+                f"{int(np.min(idx))}, before the reference {self.reference}: a bond not yet formed there would count "
+                f"as broken. Select frames from the reference on (start={self.reference}, the default)."
+            )
+
     def _strain_change(self, source: FrameSource, frames: np.ndarray) -> dict:
         """Frame index -> accumulated strain minus the reference's (``self.strain_change``)."""
         gam = resolve_strain(source, np.concatenate([[self.reference], frames]), self.strain, self.strain_key,
@@ -93,6 +105,19 @@ def check_network(network, ref: Frame, func: str):
             f"The 'network' given to {func} has {network.n_particles} particles but the reference frame has "
             f"{ref.n_particles}; build it from the reference frame."
         )
+    h_net = getattr(network, "h", None)
+    if h_net is not None and network.n_bonds and len(h_net) == network.n_bonds:
+        i, j = np.asarray(network.i), np.asarray(network.j)
+        d = ref.box.minimum_image(ref.positions[j] - ref.positions[i])
+        h_ref = np.sqrt(np.einsum("ma,ma->m", d, d)) - ref.radii[i] - ref.radii[j]
+        off = np.abs(h_ref - np.asarray(h_net, dtype=np.float64))
+        tol = 1e-6 * max(1.0, float(np.max(ref.radii)))
+        if np.nanmax(off) > tol:
+            raise InvalidInputError(
+                f"The 'network' given to {func} does not belong to the reference frame: the gaps of {int((off > tol).sum())}"
+                f" of its {network.n_bonds} bonds differ there (by up to {float(np.nanmax(off)):.3g}). Build it from the "
+                f"reference frame (contact_network(trajectory[reference]))."
+            )
 
 
 def check_bonded(network, func: str):

@@ -51,6 +51,7 @@ def _same_breaks(a, b):
     assert np.array_equal(a.strain, b.strain)
 
 
+@pytest.mark.filterwarnings("ignore:.*already have a gap above the break threshold")  # a wide network on purpose
 def test_file_and_frames_on_pool_equal_serial(rng, shear_tools, tmp_path, pool):
     ref, frames, path, net, cls = _trajectory(rng, shear_tools, tmp_path)
     kw = dict(network=net, classes=cls, threshold=0.1, hysteresis=0.05, track_reformation=True)
@@ -89,6 +90,7 @@ def test_selections_and_chunk_sizes_equal_serial(rng, shear_tools, tmp_path, poo
         pool.chunk_size = None
 
 
+@pytest.mark.filterwarnings("ignore:.*already have a gap above the break threshold")  # a wide network on purpose
 def test_trajectory_views_and_other_files_on_one_pool(rng, shear_tools, tmp_path, pool):
     ref, frames, path, net, cls = _trajectory(rng, shear_tools, tmp_path, n=200)
     other = tmp_path / "other"

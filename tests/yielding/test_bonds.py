@@ -232,3 +232,28 @@ def test_selection_errors(rng, shear_tools):
         bond_survival(frames, backend="threads")
     df = bond_survival(frames, start=1)
     assert list(df.frame) == [1, 2]
+
+
+def test_bond_survival_starts_at_the_reference_and_checks_its_network(rng, shear_tools):
+    """Frames before the reference, a threshold under the network's delta, a network of another frame: each counted
+    bonds as broken at zero strain without a word."""
+    from gelnet.errors import GelnetWarning
+
+    gam = np.linspace(0, 1.0, 5)
+    pulls = [[(3, 0.2)], [(2, 0.04)], [(4, 0.3)]]  # dimer 1 sits at h = 0.04 from frame 2 on (still bonded)
+    ref, frames, gaps = dimer_trajectory(rng, shear_tools, gammas=gam, pulls=pulls)
+    # reference 2: the default selection starts there (frames 2, 3, 4), so nothing broke at the reference itself
+    br = bond_breaks(frames, reference=2)
+    np.testing.assert_array_equal(br.frames, [2, 3, 4])
+    assert not br.broken[0].any()
+    np.testing.assert_array_equal(br.break_frame, [3, -1, 4])
+    with pytest.raises(InvalidInputError, match="before the reference 2.*start=2"):
+        bond_breaks(frames, reference=2, start=0)
+    with pytest.raises(InvalidInputError, match="'threshold' parameter of bond_breaks"):
+        bond_breaks(frames, threshold=-0.5)
+    with pytest.warns(GelnetWarning, match=r"1 of the 3 reference bonds already have a gap above the break threshold"):
+        low = bond_breaks(frames, reference=2, threshold=0.01)
+    assert low.broken[0, 1]  # what the warning is about
+    other = gelnet.topology.contact_network(frames[3], delta=0.3)  # same particles, another frame
+    with pytest.raises(InvalidInputError, match="does not belong to the reference frame"):
+        bond_breaks(frames, network=other)

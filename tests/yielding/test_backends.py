@@ -98,8 +98,11 @@ def test_trajectory_views_and_other_files_on_one_pool(rng, shear_tools, tmp_path
     ref2, frames2, path2, net2, cls2 = _trajectory(rng, shear_tools, other, n=150, k=7)
     with gelnet.io.open(path) as traj:
         view = traj[1::3]  # a view: workers reopen the file and keep its frame indices
-        expect = bond_survival(frames[1::3], network=net, reference=0)
-        got = bond_survival(view, network=net, reference=0, backend=pool)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", gelnet.errors.OverlapWarning)  # random points overlap
+            net1 = gelnet.topology.contact_network(frames[1], delta=0.3)  # the view's reference is frame 1
+        expect = bond_survival(frames[1::3], network=net1, reference=0)
+        got = bond_survival(view, network=net1, reference=0, backend=pool)
         pd.testing.assert_frame_equal(expect.reset_index(drop=True), got)
     # the workers switch files between analyses (and back)
     for p, fr, nt in ((path2, frames2, net2), (path, frames, net), (path2, frames2, net2)):

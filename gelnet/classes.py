@@ -18,6 +18,8 @@ from typing import Callable
 
 import numpy as np
 
+from .errors import InvalidInputError
+
 __all__ = ["BondClass", "REGISTRY", "UNIONS", "FIGURE_CLASSES", "ALL", "OTHER", "class_names", "figure_columns",
            "table_masks"]
 
@@ -58,6 +60,12 @@ class BondClass:
         """(n,) bool mask of the table's rows (or of ``table.iloc[rows]``) in this class."""
         col = table[self.column]
         if self.value is None:
+            if col.dtype != bool and not (col.dtype.kind in "iu" and col.isin((0, 1)).all()):
+                raise InvalidInputError(
+                    f"The bond table's column {self.column!r} ({self.label or self.name}) must be bool (or 0/1), but it "
+                    f"holds {col.dtype} values (first: {col.iloc[0]!r}): strings like 'False' and NaN would all read "
+                    f"as True. Convert it, e.g. table[{self.column!r}] == 'True'."
+                )
             m = col.to_numpy(dtype=bool)
         else:
             m = col.astype(str).to_numpy() == self.value

@@ -80,6 +80,16 @@ def resolve_classes(classes, network, func: str) -> dict[str, np.ndarray]:
                         f"The 'classes' parameter of {func} maps {name!r} to something that is neither a bool mask "
                         f"nor an index array over the {nb} reference bonds."
                     )
+                if m.size == nb and nb > 2 and np.isin(m, (0, 1)).all():
+                    raise InvalidInputError(
+                        f"The 'classes' parameter of {func} maps {name!r} to {nb} integers that are all 0 or 1: a 0/1 "
+                        f"mask or the indices 0 and 1? Pass a bool mask (mask.astype(bool)) or an index array."
+                    )
+                if m.size and (m.min() < -nb or m.max() >= nb):
+                    raise InvalidInputError(
+                        f"The 'classes' parameter of {func} maps {name!r} to bond indices up to {int(m.max())}; the "
+                        f"reference network has {nb} bonds (indices 0 .. {nb - 1})."
+                    )
                 b = np.zeros(nb, dtype=bool)
                 b[m.astype(np.int64)] = True
                 m = b

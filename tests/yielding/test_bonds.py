@@ -257,3 +257,20 @@ def test_bond_survival_starts_at_the_reference_and_checks_its_network(rng, shear
     other = gelnet.topology.contact_network(frames[3], delta=0.3)  # same particles, another frame
     with pytest.raises(InvalidInputError, match="does not belong to the reference frame"):
         bond_breaks(frames, network=other)
+
+
+def test_class_masks_are_not_misread(rng, shear_tools):
+    gam = np.linspace(0, 1.0, 3)
+    ref, frames, gaps = dimer_trajectory(rng, shear_tools, gammas=gam, pulls=[[], [], [], []])
+    net = gelnet.topology.contact_network(ref, delta=0.05)
+    m = np.zeros(net.n_bonds, int)
+    m[2:] = 1
+    with pytest.raises(InvalidInputError, match="all 0 or 1: a 0/1 mask or the indices 0 and 1"):
+        bond_survival(frames, classes={"x": m})
+    assert bond_survival(frames, classes={"x": m.astype(bool)}).query("`class` == 'x'").n_bonds.iloc[0] == 2
+    with pytest.raises(InvalidInputError, match="indices up to 500"):
+        bond_survival(frames, classes={"x": [0, 500]})
+    table = gelnet.topology.bond_table(ref, classes=("tetrahedra",))
+    table["in_tetrahedron"] = np.where(np.arange(len(table)) % 2 == 0, "True", "False")  # strings, e.g. from a CSV
+    with pytest.raises(InvalidInputError, match="'in_tetrahedron'.*must be bool"):
+        bond_survival(frames, classes=table)

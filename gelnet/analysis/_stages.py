@@ -594,7 +594,11 @@ def _gel_age(source, src, k, delta, notes, depth=0):
             notes.append(f"age: {scene_file} could not be read ({exc}); time counted from the first frame")
     if continued is not None:
         return _continued_age(continued, src, k, delta, notes, depth)
-    p = percolation_time(src, delta=delta, stop=k + 1, origin=origin)
+    try:
+        p = percolation_time(src, delta=delta, stop=k + 1, origin=origin)
+    except InvalidInputError as exc:  # e.g. frames without logged times: the age is unknown, the analysis goes on
+        notes.append(f"age: unknown ({exc})")
+        return None
     t = float(p.table["time"].iloc[-1]) - p.origin
     if not p.found:
         notes.append(f"age: the trajectory does not percolate (3-D) up to frame {k} (age {t:g} from {why})")

@@ -184,6 +184,13 @@ def percolation_time(trajectory, *, delta: float = 0.05, origin: float | None = 
             src.close()
     table = pd.DataFrame(rows)
     t = table["time"].to_numpy()
+    if len(t) > 1 and np.any(np.diff(t) <= 0):
+        bad = int(np.flatnonzero(np.diff(t) <= 0)[0])
+        raise InvalidInputError(
+            f"{func} needs frames in time order with increasing times, but frame {int(table['frame'].iloc[bad + 1])} "
+            f"has time {t[bad + 1]:g} after {t[bad]:g}. Select the frames in increasing order; a trajectory without "
+            f"logged times (all 0) needs them, e.g. gelnet.io.open(path, dt=...) for GSD."
+        )
     t0 = float(t[0]) if origin is None else check_float(origin, "origin", func)
     spans = table["dimension"].to_numpy() == 3
     first = float(t[np.argmax(spans)] - t0) if spans.any() else float("nan")

@@ -95,3 +95,17 @@ def test_percolation_time_first_and_stable(tmp_path):
 def test_percolation_time_of_the_demo_gel_file():
     p = percolation_time(gelnet.datasets.demo_gel(as_path=True))
     assert p.found and p.time == 0.0 and len(p.table) == 1
+
+
+def test_percolation_time_needs_increasing_times():
+    from gelnet.errors import InvalidInputError
+    from gelnet.topology import percolation_time
+
+    pos = [[-9 + 2 * k, 0, 0] for k in range(10)]
+    f = gelnet.Frame(pos, 1.0, gelnet.Box(20, 20, 20))
+    frames = [f.replace(time=0.0) for _ in range(3)]  # no logged times
+    with pytest.raises(InvalidInputError, match="increasing times.*dt="):
+        percolation_time(frames, delta=0.01)
+    frames = [f.replace(time=t) for t in (0.0, 2.0, 1.0)]
+    with pytest.raises(InvalidInputError, match="frame 2 has time 1 after 2"):
+        percolation_time(frames, delta=0.01)

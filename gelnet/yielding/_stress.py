@@ -246,6 +246,10 @@ def stress_overshoot(  # over 120 lines: half is the docstring (the overshoot ru
     if span <= 0:
         raise InvalidInputError(f"The 'strain' parameter of {func} spans no range.")
     window = span / 20.0 if window is None else check_float(window, "window", func, low=0.0, low_inclusive=False)
+    if window > span:
+        raise InvalidInputError(f"The 'window' parameter of {func} ({window:g}) is wider than the curve's strain range "
+                                f"({span:g}): the smoothing would fit one polynomial to the whole curve. Use a window of "
+                                f"a few percent of the range (default range / 20).")
     dx = float(np.median(np.diff(x)))
     npts = int(round(window / dx)) if dx > 0 else 1
     npts = max(1, min(npts, len(x)))
@@ -262,6 +266,9 @@ def stress_overshoot(  # over 120 lines: half is the docstring (the overshoot ru
     else:
         s = y.copy()
     rng = float(s.max() - s.min())
+    scale = float(np.max(np.abs(y))) if len(y) else 0.0
+    if rng <= 1e-12 * scale:
+        rng = 0.0  # a flat curve: what is left is the smoothing's round-off, no peak (found=False below)
     need = min_drop * rng
     auto = isinstance(startup, str)
     if auto:

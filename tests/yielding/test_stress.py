@@ -126,3 +126,13 @@ def test_explicit_startup_strain():
     assert 0.3 < res.strain < 0.6
     with pytest.raises(ValueError, match="startup"):
         stress_overshoot(g, s, startup="first")
+
+
+def test_flat_curve_has_no_overshoot_and_window_is_checked():
+    from gelnet.errors import GelnetWarning, InvalidInputError
+
+    g = np.linspace(0, 2, 101)
+    with pytest.warns(GelnetWarning, match="found no maximum"):
+        assert not stress_overshoot(g, np.ones(101)).found  # savgol round-off (1e-16) is no peak
+    with pytest.raises(InvalidInputError, match="wider than the curve's strain range"):
+        stress_overshoot(g, np.sin(g), window=1e9)

@@ -429,6 +429,18 @@ def _gsd_unknown_option(tmp):
     return lambda: gelnet.io.read_frame(tmp / "t.gsd", radiuss=2.0)
 
 
+def _output_same_file(tmp):
+    import gelnet.sim as gs
+
+    return lambda: gs.load_scene("demo").replace(**{"output.gsd": "log.gsd"})
+
+
+def _output_reserved(tmp):
+    import gelnet.sim as gs
+
+    return lambda: gs.load_scene("demo").replace(**{"output.gsd": "restart.gsd"})
+
+
 CASES = [
     Case("tables", "0-byte CSV", _empty_csv, E.EmptyNetworkError),
     Case("tables", "CSV holding only `#` comment lines", _comments_only_csv, E.EmptyNetworkError),
@@ -503,6 +515,9 @@ CASES = [
     Case("tables", "`read_frame(DataFrame, radiuss=2.0)` (a typo: was silently ignored)", _dataframe_typo_option,
          E.InvalidInputError),
     Case("GSD", "`read_frame(\"t.gsd\", radiuss=2.0)`", _gsd_unknown_option, E.InvalidInputError),
+    Case("simulation", "`output.gsd = \"log.gsd\"` (the log's file)", _output_same_file, E.InvalidInputError),
+    Case("simulation", "`output.gsd = \"restart.gsd\"` (HOOMD's restart file)", _output_reserved,
+         E.InvalidInputError),
 ]
 
 

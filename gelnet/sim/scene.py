@@ -320,6 +320,10 @@ class Protocol:
         object.__setattr__(self, "start_frame", check_int(self.start_frame, "start_frame", o))
 
 
+#: Files of a run directory that the output names must not take (rundir.SCENE_FILE, STATUS_FILE, the checkpoints).
+_RESERVED_RUN_FILES = ("scene.toml", "run.json", "checkpoint.npz", "restart.gsd")
+
+
 @dataclass(frozen=True)
 class Output:
     """Where and how often a run writes.
@@ -345,8 +349,17 @@ class Output:
             object.__setattr__(self, name, check_int(getattr(self, name), name, o, low=1, allow_none=True))
         for name in ("gsd", "log"):
             v = getattr(self, name)
-            if not isinstance(v, str) or not v or "/" in v or "\\" in v:
+            if not isinstance(v, str) or not v or "/" in v or "\\" in v or v in (".", ".."):
                 raise InvalidInputError(f"The {name!r} parameter of {o} must be a plain file name. Got {v!r} instead.")
+            if not v.endswith(".gsd"):
+                raise InvalidInputError(f"The {name!r} parameter of {o} names a GSD file, so it must end in .gsd. "
+                                        f"Got {v!r} instead.")
+            if v in _RESERVED_RUN_FILES or v.startswith("lammps-"):
+                raise InvalidInputError(f"The {name!r} parameter of {o} cannot be {v!r}: the run directory keeps its "
+                                        f"own files under that name ({', '.join(_RESERVED_RUN_FILES)}, lammps-*).")
+        if self.gsd == self.log:
+            raise InvalidInputError(f"The 'gsd' and 'log' parameters of {o} name the same file {self.gsd!r}; the "
+                                    f"trajectory and the log need two files.")
 
 
 @dataclass(frozen=True)

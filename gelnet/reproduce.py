@@ -16,8 +16,10 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from ._validation import check_choice, check_int
-from .errors import InvalidInputError
+from .errors import InvalidInputError, OutputError
 
 __all__ = ["SYSTEMS", "Reproduction", "reproduce", "estimate_cost"]
 
@@ -172,6 +174,36 @@ def _threads(jobs):
     return max(1, (os.cpu_count() or 1) // jobs) if jobs > 1 else None
 
 
+def _names(values, name, func) -> tuple:
+    """A non-empty sequence of names (a bare string is one name, not its characters)."""
+    if isinstance(values, str):
+        values = (values,)
+    try:
+        out = tuple(values)
+    except TypeError:
+        raise InvalidInputError(f"The {name!r} parameter of {func} must be a sequence of names. Got {values!r}.") from None
+    if not out:
+        raise InvalidInputError(f"The {name!r} parameter of {func} is empty: name at least one.")
+    return out
+
+
+def _seeds(values, name, func) -> tuple:
+    """A non-empty sequence of distinct ints >= 0 (1.5 and True are refused, not truncated)."""
+    try:
+        out = tuple(values)
+    except TypeError:
+        raise InvalidInputError(f"The {name!r} parameter of {func} must be a sequence of ints, e.g. (1, 2). "
+                                f"Got {values!r}.") from None
+    if not out:
+        raise InvalidInputError(f"The {name!r} parameter of {func} is empty: give at least one seed.")
+    for v in out:
+        if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, np.integer)) or v < 0:
+            raise InvalidInputError(f"The {name!r} parameter of {func} must hold ints >= 0. Got {v!r} in {values!r}.")
+    if len(set(int(v) for v in out)) != len(out):
+        raise InvalidInputError(f"The {name!r} parameter of {func} repeats a seed: {values!r}.")
+    return tuple(int(v) for v in out)
+
+
 def reproduce(out, *, scale: str = "reduced", systems=("small", "bimodal", "large"), sim_seeds=(1, 2),
               cluster_seeds=(0, 1, 2), engine: str = "embedded", cluster_options: dict | None = None,
               scene_overrides: dict | None = None, jobs: int | None = None, progress: bool = False,
@@ -219,12 +251,25 @@ def reproduce(out, *, scale: str = "reduced", systems=("small", "bimodal", "larg
     """
     from .report import findings
 
-    check_choice(scale, "scale", "reproduce", ("reduced", "full"))
-    cluster_options = {"preset": "fast"} if cluster_options is None else dict(cluster_options)
+    from .analysis.study import _check_cluster_options
+    from .sim.engines import ENGINES
+
+    func = "reproduce"
+    check_choice(scale, "scale", func, ("reduced", "full"))
+    check_choice(engine, "engine", func, tuple(ENGINES))
+    cluster_options = _check_cluster_options({"preset": "fast"} if cluster_options is None else cluster_options, func)
+    systems = _names(systems, "systems", func)
     bad = [s for s in systems if s not in SYSTEMS]
     if bad:
         raise InvalidInputError(f"Unknown system {bad[0]!r} for reproduce; known: {', '.join(SYSTEMS)}.")
+    sim_seeds = _seeds(sim_seeds, "sim_seeds", func)
+    cluster_seeds = _seeds(cluster_seeds, "cluster_seeds", func)
+    if scene_overrides is not None and not isinstance(scene_overrides, dict):
+        raise InvalidInputError(f"The 'scene_overrides' parameter of {func} must be a dict of \"section.key\" -> value. "
+                                f"Got {type(scene_overrides).__name__} instead.")
     out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise OutputError(f"The output '{out}' of {func} is an existing file; give a directory as --out.")
     out.mkdir(parents=True, exist_ok=True)
     scenes = {(s, seed): _scene(s, scale, seed, scene_overrides) for s in systems for seed in sim_seeds}
     import os

@@ -153,3 +153,37 @@ def test_quiescent_frame_is_the_last_before_the_shear(tmp_path):
     gelnet.io.write_gsd(path, [frame.replace(step=s) for s in steps[:3]])
     with pytest.raises(InvalidInputError, match="not sheared"):
         _quiescent_frame(path, sc)
+
+
+@pytest.mark.parametrize("kw, match", [
+    (dict(cluster_options={"bogus": 1}), "unknown keys"),
+    (dict(cluster_seeds=(-3,)), "ints >= 0"),
+    (dict(cluster_seeds=()), "is empty"),
+    (dict(sim_seeds=(1.5,)), "ints >= 0"),
+    (dict(sim_seeds=(True,)), "ints >= 0"),
+    (dict(sim_seeds=3), "sequence of ints"),
+    (dict(systems=()), "is empty"),
+    (dict(engine="bogus"), "'engine' parameter"),
+    (dict(scene_overrides="x"), "must be a dict"),
+])
+def test_arguments_are_checked_before_any_work(tmp_path, kw, match):
+    """Every argument is checked before the output directory is made and before the simulations start."""
+    from gelnet.errors import InvalidInputError
+    from gelnet.reproduce import reproduce
+
+    with pytest.raises(InvalidInputError, match=match):
+        reproduce(tmp_path / "out", **kw)
+    assert not (tmp_path / "out").exists()
+
+
+def test_one_system_named_by_a_string_is_one_system(tmp_path):
+    from gelnet.errors import InvalidInputError
+    from gelnet.reproduce import reproduce
+
+    with pytest.raises(InvalidInputError, match="sim_seeds' parameter of reproduce is empty"):
+        reproduce(tmp_path / "out", systems="small", sim_seeds=())  # 'small', not 's', 'm', ...
+    from gelnet.errors import MissingFileError
+    from gelnet.report import findings
+
+    with pytest.raises(MissingFileError, match="nowhere'"):
+        findings(str(tmp_path / "nowhere"))

@@ -478,6 +478,8 @@ def render(dirs, out, *, labels=None, dpi: int = 120) -> ReportResult:
     if isinstance(dirs, (str, os.PathLike)):
         dirs = [dirs]
     dirs = list(dirs)
+    if not dirs:
+        raise InvalidInputError("render needs at least one analysis directory (gelnet analyze output). Got none.")
     groups = None
     if len(dirs) == 1 and isinstance(dirs[0], (str, os.PathLike)) and (Path(dirs[0]) / "reproduction.json").is_file():
         # a `gelnet reproduce` directory: the figures of each system's first analysis, the findings over all seeds

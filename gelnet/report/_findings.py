@@ -11,6 +11,8 @@ docs/reproduction.md discusses each verdict and its cause.
 
 from __future__ import annotations
 
+import os
+
 from dataclasses import dataclass
 from typing import Callable
 
@@ -381,6 +383,8 @@ def findings(systems, *, cache=True) -> "pandas.DataFrame":
     from ._figures import load_run
 
     store = resolve_cache(cache, "findings")
+    if isinstance(systems, (str, os.PathLike)) or hasattr(systems, "summary"):
+        systems = [systems]  # one analysis, not the characters of its path
     if not hasattr(systems, "items"):
         runs = [load_run(s) for s in systems]
         systems = {r.label: [r] for r in runs}

@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from .._validation import check_choice, check_float, check_int
-from ..errors import InvalidInputError
+from ..errors import InvalidInputError, NotAFileError
 from .engines import ENGINES  # the one engine registry
 
 __all__ = [
@@ -45,6 +45,12 @@ _SCENE_DIR = Path(__file__).parent / "scenes"
 
 def _pos(value, name, owner, *, zero=False):
     return check_float(value, name, owner, low=0.0, low_inclusive=zero)
+
+
+#: Most colloids a scene may hold (any engine; beyond, counts and memory overflow).
+MAX_PARTICLES = 2e8
+#: Most steps one stage may take (1e12 steps are years of any engine's time).
+MAX_STEPS = 1e12
 
 
 @dataclass(frozen=True)
@@ -96,6 +102,15 @@ class System:
         object.__setattr__(self, "rho", _pos(self.rho, "rho", o))
         object.__setattr__(self, "solvent_mass", _pos(self.solvent_mass, "solvent_mass", o))
         object.__setattr__(self, "min_gap", check_float(self.min_gap, "min_gap", o, low=0.0))
+        # what any engine can hold: L^3 finite, and at most MAX_PARTICLES colloids (and solvent beads)
+        if self.L > 1e6:
+            raise InvalidInputError(f"The 'L' parameter of System ({self.L:g}) is beyond any simulation box (L <= 1e6 "
+                                    f"in units of a_S). Check the units.")
+        n_est = self.phi * self.L**3 / (4 / 3 * math.pi * self.a_small**3)
+        if n_est > MAX_PARTICLES:
+            raise InvalidInputError(f"The System (L = {self.L:g}, phi = {self.phi:g}, a_small = {self.a_small:g}) would "
+                                    f"hold about {n_est:.3g} colloids, more than {MAX_PARTICLES:.0e}. Check L and the "
+                                    f"radii (they are in units of a_S).")
         if self.a_large < self.a_small:
             raise InvalidInputError(
                 f"The 'a_large' parameter of System must be >= a_small ({self.a_small:g}). Got {self.a_large!r} instead."
@@ -299,7 +314,7 @@ class Protocol:
 
     def __post_init__(self):
         o = "Protocol"
-        object.__setattr__(self, "seed", check_int(self.seed, "seed", o, low=0))
+        object.__setattr__(self, "seed", check_int(self.seed, "seed", o, low=0, high=2**63 - 1))
         object.__setattr__(self, "dt", check_float(self.dt, "dt", o, low=0, low_inclusive=False, high=0.01))
         object.__setattr__(self, "equilibrate", _pos(self.equilibrate, "equilibrate", o, zero=True))
         object.__setattr__(self, "gelate", _pos(self.gelate, "gelate", o, zero=True))
@@ -428,6 +443,7 @@ class Scene:
             )
         if self.system.n_colloids < 1:
             raise InvalidInputError(f"Scene {self.name!r} holds no colloids (L={self.system.L:g}, phi={self.system.phi:g}).")
+        self._check_step_counts()
         a_max = self.system.a_large if self.system.n_large else self.system.a_small
         rmax = 2 * a_max + self.max_cutoff
         if self.system.L < 3 * rmax:
@@ -466,6 +482,25 @@ class Scene:
         return mason_to_shear_rate(sh.mason, D0=self.interactions.D0, eta=self.interactions.eta0,
                                    a_small=self.system.a_small)
 
+    def _check_step_counts(self) -> None:
+        """Every stage a whole number of steps an engine can run: at most MAX_STEPS, and a shear of >= 1 step."""
+        p = self.protocol
+        times = {"equilibrate": p.equilibrate, "gelate": p.gelate}
+        if p.quench is not None:
+            times["quench.time"] = p.quench.time
+        for name, t in times.items():
+            if t / p.dt > MAX_STEPS:
+                raise InvalidInputError(f"Scene {self.name!r}: protocol.{name} = {t:g} at dt = {p.dt:g} is "
+                                        f"{t / p.dt:.3g} steps, more than {MAX_STEPS:.0e}. Check the times and dt.")
+        if p.shear is not None:
+            steps = p.shear.strain / (self.shear_rate * p.dt)
+            if not 1.0 <= steps <= MAX_STEPS:
+                raise InvalidInputError(
+                    f"Scene {self.name!r}: a shear to strain {p.shear.strain:g} at rate {self.shear_rate:g} and dt = "
+                    f"{p.dt:g} is {steps:.3g} steps; it must be 1 to {MAX_STEPS:.0e} (a rate this "
+                    f"{'high reaches the strain within one step' if steps < 1 else 'low never ends'}). Check the rate "
+                    f"(or mason) and dt.")
+
     def to_dict(self) -> dict:
         """The canonical nested dict (None values dropped), as written to scene.toml."""
         return _drop_none(dataclasses.asdict(self))
@@ -499,6 +534,8 @@ class Scene:
             node = d
             for p in parts[:-1]:
                 node = node.setdefault(p, {})
+                if not isinstance(node, dict):
+                    raise InvalidInputError(f"Scene.replace: {key!r} goes inside {p!r}, which is a value, not a section.")
             node[parts[-1]] = dataclasses.asdict(value) if dataclasses.is_dataclass(value) else value
         return Scene.from_dict(d)
 
@@ -512,6 +549,8 @@ class Scene:
     def from_toml(cls, path) -> "Scene":
         """Load a TOML file (``[system]``, ``[interactions]``, ``[protocol]``, ``[protocol.shear]``, ``[output]``)."""
         path = Path(path)
+        if path.is_dir():
+            raise NotAFileError(f"The scene file {str(path)!r} is a directory; give a .toml file.")
         try:
             with open(path, "rb") as fh:
                 data = tomllib.load(fh)

@@ -98,3 +98,28 @@ def test_shear_relax_is_validated_and_hashed_only_when_set():
         != base.run_id
     with pytest.raises(InvalidInputError, match="relax"):
         gs.Shear(strain=1.0, rate=0.1, relax=-1.0)
+
+
+@pytest.mark.parametrize("changes, match", [
+    ({"protocol.seed": 2**70}, "'seed' parameter of Protocol"),
+    ({"system.L": 1e300}, "beyond any simulation box"),
+    ({"system.a_small": 1e-6, "system.a_large": 1e-6}, "would hold about"),
+    ({"protocol.dt": 1e-300}, "steps, more than"),
+    ({"protocol.shear": {"strain": 1.0, "rate": 1e300}}, "reaches the strain within one step"),
+    ({"system.L.x": 1}, "which is a value, not a section"),
+])
+def test_extreme_scene_values_are_refused_up_front(changes, match):
+    """Each was accepted and then failed deep inside an engine (numba typing, overflow, a run that never ends, a
+    zero-step shear that never applied its strain)."""
+    from gelnet.errors import InvalidInputError
+
+    with pytest.raises(InvalidInputError, match=match):
+        gs.load_scene("demo").replace(**changes)
+
+
+def test_a_directory_is_no_scene_file(tmp_path):
+    from gelnet.errors import NotAFileError
+
+    (tmp_path / "s.toml").mkdir()
+    with pytest.raises(NotAFileError, match="is a directory"):
+        gs.Scene.from_toml(tmp_path / "s.toml")

@@ -67,8 +67,11 @@ class Morse(PairPotential):
     ----------
     D0 : float, default 1.2
         Well depth in energy units (the paper: 12 kT with kT = 0.1). With
-        ``size_weighted`` the radii enter in units of the small radius a_S, so
-        U0_SS = D0, U0_SL = 1.5 D0, U0_LL = 2 D0 at a_L = 2 a_S = 2.
+        ``size_weighted`` the radii enter as the frame holds them, so the paper's
+        U0_SS = D0, U0_SL = 1.5 D0, U0_LL = 2 D0 need radii in units of a_S
+        (a_S = 1, a_L = 2: gelnet's scenes). Data in other length units (confocal
+        micrometres, a_S = 0.5 µm) gives U0_SS = D0 a_S and a range 3/kappa in those
+        units: rescale it to a_S = 1 first, or choose D0 and kappa for its units.
     kappa : float, default 60
         Inverse range in 1 / length (kappa a_S = 60 in the paper).
     size_weighted : bool, keyword-only, default True

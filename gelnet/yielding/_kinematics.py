@@ -10,12 +10,14 @@ cell), so the accumulated strain is carried apart from the tilt.
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 from ..analysis.base import FrameSource, aligned, as_source, match_ids, select_frames
 from .._validation import check_array, check_choice, check_float, check_int
 from ..box import Box
-from ..errors import InvalidInputError
+from ..errors import GelnetWarning, InvalidInputError
 
 __all__ = [
     "unwrap_tilt",
@@ -209,6 +211,15 @@ def affine_map(reference_box: Box, current_box: Box, strain_change: float | None
     else:
         rho = cur.Lx / cur.Ly
         xy_u = cur.xy + np.rint((reference_box.xy + float(strain_change) - cur.xy) / rho) * rho
+        miss = abs(reference_box.xy + float(strain_change) - xy_u)
+        if cur.periodic[0] and cur.periodic[1] and miss > 2e-3:
+            warnings.warn(
+                f"{func}: the strain change {float(strain_change):g} does not match the box tilt (xy {reference_box.xy:g}"
+                f" -> {cur.xy:g}, off by {miss:.3g} after flips): the strain source (strain=, shear_rate=) and the box "
+                f"disagree, so bonds and D2min are measured against the wrong affine map. Check the strain source, or "
+                f"pass lattice='strain' for boxes that stay orthorhombic (Lees-Edwards offsets).",
+                GelnetWarning, stacklevel=3,
+            )
     mu = np.array(cur.matrix)
     mu[0, 1] = xy_u * cur.Ly
     return mu @ reference_box.inverse, cur

@@ -93,3 +93,22 @@ def test_displacements_with_images_survive_large_steps(rng, shear_tools):
     np.testing.assert_allclose(displacements(frames, target=2), R[2] - R[0], atol=1e-9)
     naive = displacements(frames, target=2, use_images=False)
     assert not np.allclose(naive, R[2] - R[0])
+
+
+def test_a_strain_source_that_disagrees_with_the_box_tilt_is_said():
+    """strain='rate' with a wrong rate (or a wrong strain array) put the affine map off the box: bonds broke under a
+    shear that breaks none, silently."""
+    import warnings
+
+    from gelnet.errors import GelnetWarning
+    from gelnet.yielding import affine_map
+
+    ref = gelnet.Box.cube(10.0)
+    cur = ref.sheared(0.05)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", GelnetWarning)
+        affine_map(ref, cur, 0.05)
+        affine_map(ref, ref.sheared(0.05 + 1.0 - 1.0), 0.05)
+        affine_map(ref, ref.sheared(-0.45), 0.55)  # after a flip (rho = 1)
+    with pytest.warns(GelnetWarning, match="does not match the box tilt"):
+        affine_map(ref, cur, 0.10)

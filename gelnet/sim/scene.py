@@ -664,13 +664,19 @@ def list_scenes() -> list[str]:
 
 
 def load_scene(name_or_path) -> Scene:
-    """A shipped scene by name (``"demo"``), a path to a TOML file, a dict or a Scene."""
+    """A shipped scene by name (``"demo"``), a path to a TOML file, a dict or a Scene.
+
+    A bare name of a shipped scene (a str without ``.toml`` or ``/``) is the shipped scene even when a file of that
+    name sits in the working directory; pass a Path (or ``./demo``) for the file."""
     if isinstance(name_or_path, Scene):
         return name_or_path
     if isinstance(name_or_path, Mapping):
         return Scene.from_dict(name_or_path)
     text = str(name_or_path)
     path = Path(text)
+    shipped = _SCENE_DIR / f"{text}.toml"
+    if shipped.exists() and not isinstance(name_or_path, Path) and path.suffix != ".toml" and "/" not in text:
+        return Scene.from_toml(shipped)  # a shipped name wins over a stray local file of that name
     if path.suffix == ".toml" or path.is_file():
         if not path.exists():
             raise InvalidInputError(f"The scene file {text!r} does not exist.")

@@ -226,6 +226,7 @@ def d2min(
     ref = as_frame(reference, func)
     cur = as_frame(current, func)
     require_particles(ref, func)
+    strain_change = check_float(strain_change, "strain_change", func, allow_none=True)
     if strain_change is None and (ref.strain != 0 or cur.strain != 0):
         strain_change = cur.strain - ref.strain
     F, lat = affine_map(ref.box, cur.box, strain_change, lattice=lattice)

@@ -123,3 +123,13 @@ def test_a_directory_is_no_scene_file(tmp_path):
     (tmp_path / "s.toml").mkdir()
     with pytest.raises(NotAFileError, match="is a directory"):
         gs.Scene.from_toml(tmp_path / "s.toml")
+
+
+def test_a_shipped_name_is_not_shadowed_by_a_local_file(tmp_path, monkeypatch):
+    from pathlib import Path
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "demo").write_text('name = "mine"\n[system]\nL = 20.0\n')
+    assert gs.load_scene("demo").name == "demo"  # the shipped scene
+    assert gs.load_scene(Path("demo")).name == "mine"
+    assert gs.load_scene("./demo").name == "mine"

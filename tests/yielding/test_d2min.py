@@ -162,3 +162,14 @@ def test_series_process_and_dask_backends_equal_serial(rng, shear_tools):
     pytest.importorskip("dask")
     c = d2min_series(frames, cutoff=2.5, backend="dask").table
     np.testing.assert_allclose(a["mean"], c["mean"], rtol=1e-9, atol=1e-12)
+
+
+def test_strain_change_must_be_a_finite_number():
+    from gelnet.errors import InvalidInputError
+    from gelnet.yielding import d2min
+
+    rng = np.random.default_rng(0)
+    ref = gelnet.Frame(rng.random((50, 3)) * 8 - 4, 0.5, gelnet.Box.cube(8))
+    for bad in (float("nan"), "a"):
+        with pytest.raises(InvalidInputError, match="'strain_change' parameter of d2min"):
+            d2min(ref, ref, cutoff=2.0, strain_change=bad)

@@ -161,7 +161,7 @@ def check_array(
         first = tuple(int(x) for x in bad[0])
         raise InvalidInputError(
             f"The {name!r} parameter of {func} must be finite. Found {len(bad)} NaN or infinite "
-            f"entries (first at index {first}); remove or repair those particles before analysis."
+            f"entries (first at index {first}); remove or repair them (particles, frames or samples) before analysis."
         )
     return arr
 

@@ -141,6 +141,9 @@ def check_array(
     try:
         if np.dtype(dtype).kind in "iu":
             _check_integral(value, name, func, dtype)
+        elif np.dtype(dtype).kind == "f" and np.asarray(value).dtype.kind == "c":
+            raise InvalidInputError(f"The {name!r} parameter of {func} must be real numbers. Got complex values (a "
+                                    f"cast would drop their imaginary parts).")
         arr = np.array(value, dtype=dtype, copy=True) if copy else np.asarray(value, dtype=dtype)
     except (TypeError, ValueError) as exc:
         if isinstance(exc, InvalidInputError):

@@ -84,3 +84,10 @@ def test_integer_fields_are_not_truncated(kw):
     f = gelnet.Frame(np.array([[0, 0, 0], [3, 0, 0.0]]), 1.0, gelnet.Box(10, 10, 10), typeid=np.array([0.0, 1.0]),
                      types=["S", "L"])
     assert f.typeid.tolist() == [0, 1]
+
+
+def test_complex_positions_are_refused():
+    from gelnet.errors import InvalidInputError
+
+    with pytest.raises(InvalidInputError, match="must be real numbers"):
+        gelnet.Frame(np.array([[0, 0, 0], [3, 0, 0]]) + 1j, 1.0, gelnet.Box(10, 10, 10))

@@ -840,6 +840,7 @@ def clusters(
         raise InvalidInputError(f"The 'network' parameter of {func} must be a ContactNetwork. Got {type(network).__name__} instead.")
     check_choice(preset, "preset", func, tuple(PRESETS))
     check_choice(k_search, "k_search", func, _K_SEARCHES)
+    check_int(k_max, "k_max", func, low=1, allow_none=True)  # also where the mixtures never run (tiny components)
     settings = _validated_settings(
         preset, merge_resolution, merge_reference_bonds, walks_per_node=walks_per_node, walk_length=walk_length, dimensions=dimensions,
         window=window, epochs=epochs, umap_epochs=umap_epochs, umap_knn=umap_knn, n_init=n_init, k_rtol=k_rtol,

@@ -591,3 +591,9 @@ def test_labels_must_be_integers():
         validate_clusters(net, [0, 0, np.nan, 1, 1, 1])
     with pytest.raises(InvalidInputError, match="'labels'.*must hold integers"):
         gelnet.topology.bridges(net, [0, 0, 0.5, 1, 1, 1])
+
+
+def test_settings_checked_on_a_tiny_component():
+    net = ContactNetwork.from_edges([0, 1], [1, 2])  # below MIN_NODES: the mixtures never run
+    with pytest.raises(InvalidInputError, match="'k_max' parameter of clusters"):
+        clusters(net, seed=0, k_max="abc")

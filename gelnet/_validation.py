@@ -103,13 +103,10 @@ def check_choice(value: Any, name: str, func: str, choices) -> Any:
     return value
 
 
-def _check_integral(value, name, func, dtype):
-    """InvalidInputError when ``value`` would be truncated by a cast to the integer ``dtype`` (NaN, inf, 1.5)."""
-    raw = np.asarray(value)
-    if raw.dtype.kind not in "fc" or not raw.size:
+def _check_integral(raw: np.ndarray, name, func, dtype):
+    """InvalidInputError when ``raw`` would be truncated by a cast to the integer ``dtype`` (NaN, inf, 1.5)."""
+    if raw.dtype.kind != "f" or not raw.size:
         return
-    if raw.dtype.kind == "c":
-        raise InvalidInputError(f"The {name!r} parameter of {func} must hold integers. Got complex values.")
     finite = np.isfinite(raw)
     whole = np.where(finite, raw, 0.0)
     bad = ~finite | (whole != np.round(whole))
@@ -139,12 +136,13 @@ def check_array(
     non-finite values (when ``finite``).
     """
     try:
-        if np.dtype(dtype).kind in "iu":
-            _check_integral(value, name, func, dtype)
-        elif np.dtype(dtype).kind == "f" and np.asarray(value).dtype.kind == "c":
+        raw = np.asarray(value)
+        if raw.dtype.kind == "c" and np.dtype(dtype).kind in "iuf":
             raise InvalidInputError(f"The {name!r} parameter of {func} must be real numbers. Got complex values (a "
                                     f"cast would drop their imaginary parts).")
-        arr = np.array(value, dtype=dtype, copy=True) if copy else np.asarray(value, dtype=dtype)
+        if np.dtype(dtype).kind in "iu":
+            _check_integral(raw, name, func, dtype)
+        arr = raw.astype(dtype, copy=copy)
     except (TypeError, ValueError) as exc:
         if isinstance(exc, InvalidInputError):
             raise

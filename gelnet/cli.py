@@ -40,8 +40,6 @@ def _say(args, *msg):
 
 def _radius_arg(text: str):
     """--radius: a float, or 'NAME=R,NAME=R' (a mapping type name -> radius, as radius= takes)."""
-    import argparse
-
     try:
         return float(text)
     except ValueError:

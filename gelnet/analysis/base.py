@@ -214,13 +214,6 @@ class FrameAnalysis:
     func: str = "FrameAnalysis"
     #: Whether the selected frames must be strictly increasing (analyses that follow bonds in time).
     increasing: bool = False
-
-    def _default_start(self):
-        """First frame of the default selection (None: the first of the trajectory)."""
-        return None
-
-    def _check_selection(self, idx) -> None:
-        """Refuse a selection this analysis cannot use (after :meth:`_setup`)."""
     #: Frames per task in the parallel backends (None: about 4 contiguous blocks per worker).
     chunk_size: int | None = None
 
@@ -233,6 +226,13 @@ class FrameAnalysis:
     # hooks -------------------------------------------------------------------------------
     def _setup(self, source: FrameSource) -> None:
         """Checks before the frame selection (default: none)."""
+
+    def _default_start(self):
+        """First frame of the default selection (None: the first of the trajectory)."""
+        return None
+
+    def _check_selection(self, idx) -> None:
+        """Refuse a selection this analysis cannot use (after :meth:`_setup`)."""
 
     def _prepare(self, source: FrameSource, frames: np.ndarray) -> Any:
         """The context of every frame (default None)."""

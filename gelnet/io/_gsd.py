@@ -172,6 +172,7 @@ def frame_from_gsd(
             f"All {n} particles of this GSD frame have solvent types ({sorted(set(types))}); nothing is left. "
             f"Pass keep_solvent=True, or solvent= with the type names that really are solvent."
         )
+    log = dict(gsd_frame.log or {})
     if box is not None:
         gbox = resolve_box(box, func)
     else:
@@ -183,8 +184,6 @@ def frame_from_gsd(
                 f"This GSD frame is two-dimensional (box {raw.tolist()}); gelnet analyses 3-D systems. "
                 f"Pass box= with a 3-D box to treat it as a slab."
             )
-    log = dict(gsd_frame.log or {})
-    if box is None:
         gbox = Box(*raw, **_gelnet_box_extras(log))
     pos = np.zeros((n, 3)) if p.position is None else np.asarray(p.position, dtype=np.float64).reshape(n, 3)
     ids_raw = log.get(f"particles/{id_key}")

@@ -12,7 +12,6 @@ docs/reproduction.md discusses each verdict and its cause.
 from __future__ import annotations
 
 import os
-
 from dataclasses import dataclass
 from typing import Callable
 

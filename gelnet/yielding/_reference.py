@@ -84,11 +84,12 @@ class ReferenceAnalysis(FrameAnalysis):
 
     def _reference_network(self, ref: Frame):
         """``self.network`` (checked against the reference frame), built with ``delta`` when not given."""
-        if self.network is None:
+        if self.network is None:  # built here from the reference itself: nothing to check
             from ..topology import contact_network
 
             self.network = contact_network(ref, delta=self.delta)
-        check_network(self.network, ref, self.func)
+        else:
+            check_network(self.network, ref, self.func)
         return self.network
 
     def _strain_array(self) -> np.ndarray:

@@ -133,3 +133,12 @@ def test_a_shipped_name_is_not_shadowed_by_a_local_file(tmp_path, monkeypatch):
     assert gs.load_scene("demo").name == "demo"  # the shipped scene
     assert gs.load_scene(Path("demo")).name == "mine"
     assert gs.load_scene("./demo").name == "mine"
+
+
+def test_reserved_run_files_are_the_engines_own_names():
+    """Output names may not take the run directory's own files: the list must follow the modules that name them."""
+    from gelnet.sim import rundir
+    from gelnet.sim.engines import embedded, hoomd_plan
+    from gelnet.sim.scene import _RESERVED_RUN_FILES
+
+    assert {rundir.SCENE_FILE, rundir.STATUS_FILE, embedded.CHECKPOINT, hoomd_plan.RESTART} == set(_RESERVED_RUN_FILES)

@@ -311,17 +311,15 @@ def _fcc_open(cells=3):
     return pos
 
 
-def _open_box_modulus(tmp):
-    pos = _fcc_open()
-    frame = gelnet.io.read_frame(pd.DataFrame(pos, columns=list("xyz")).assign(radius=1.0))
-    return lambda: gelnet.mechanics.shear_modulus(frame, potential=gelnet.mechanics.HarmonicSpring(cutoff=0.1))
-
-
-def _one_layer_modulus(tmp):
-    pos = _fcc_open()
-    pos = pos[pos[:, 2] == 0]
-    frame = gelnet.io.read_frame(pd.DataFrame(pos, columns=list("xyz")).assign(radius=1.0))
-    return lambda: gelnet.mechanics.shear_modulus(frame, potential=gelnet.mechanics.HarmonicSpring(cutoff=0.1))
+def _confocal_modulus(one_layer):
+    """A case: shear_modulus of an FCC cluster read as confocal data (an open box), or of its bottom layer only."""
+    def run(tmp):
+        pos = _fcc_open()
+        if one_layer:
+            pos = pos[pos[:, 2] == 0]
+        frame = gelnet.io.read_frame(pd.DataFrame(pos, columns=list("xyz")).assign(radius=1.0))
+        return lambda: gelnet.mechanics.shear_modulus(frame, potential=gelnet.mechanics.HarmonicSpring(cutoff=0.1))
+    return run
 
 
 def _two_frames_no_ids(tmp):
@@ -349,12 +347,6 @@ def _cli_unknown_cluster_option(tmp):
     gelnet.io.write_gsd(tmp / "gel.gsd", [small_frame()])
     return ["analyze", str(tmp / "gel.gsd"), "--out", str(tmp / "out"), "--quiet", "--cluster-options",
             '{"nonsense": 1}']
-
-
-def _scene_name_with_path(tmp):
-    import gelnet.sim as gs
-
-    return lambda: gs.load_scene("demo").replace(name="../../elsewhere")
 
 
 def _scene_not_utf8(tmp):
@@ -429,16 +421,13 @@ def _gsd_unknown_option(tmp):
     return lambda: gelnet.io.read_frame(tmp / "t.gsd", radiuss=2.0)
 
 
-def _output_same_file(tmp):
-    import gelnet.sim as gs
+def _demo_scene_change(**changes):
+    """A case: the demo scene with ``changes`` (dotted keys), built lazily."""
+    def run(tmp):
+        import gelnet.sim as gs
 
-    return lambda: gs.load_scene("demo").replace(**{"output.gsd": "log.gsd"})
-
-
-def _output_reserved(tmp):
-    import gelnet.sim as gs
-
-    return lambda: gs.load_scene("demo").replace(**{"output.gsd": "restart.gsd"})
+        return lambda: gs.load_scene("demo").replace(**changes)
+    return run
 
 
 CASES = [
@@ -489,15 +478,15 @@ CASES = [
     Case("frames", "`typeid` 0.9 (not an integer)", _fractional_typeid, E.InvalidInputError),
     Case("frames", "`Box(periodic=\"off\")`", _periodic_string, E.InvalidInputError),
     Case("mechanics", "`shear_modulus` of confocal data (open box: per the centres' bounding region)",
-         _open_box_modulus, E.GelnetWarning, kind="warning"),
-    Case("mechanics", "`shear_modulus` of one confocal layer (open box thinner than a particle)", _one_layer_modulus,
-         E.InvalidInputError),
+         _confocal_modulus(one_layer=False), E.GelnetWarning, kind="warning"),
+    Case("mechanics", "`shear_modulus` of one confocal layer (open box thinner than a particle)",
+         _confocal_modulus(one_layer=True), E.InvalidInputError),
     Case("mechanics", "`minimize`, two particles at the same position", _coincident_minimize, E.InvalidInputError),
     Case("CLI", "`gelnet analyze --cluster-options '{\"nonsense\": 1}'`", _cli_unknown_cluster_option,
          E.InvalidInputError, kind="cli"),
     Case("frames", "type names repeated (`types=(\"A\", \"A\")`)", _duplicate_types, E.InvalidInputError),
-    Case("simulation", "scene `name = \"../../elsewhere\"` (would leave runs/)", _scene_name_with_path,
-         E.InvalidInputError),
+    Case("simulation", "scene `name = \"../../elsewhere\"` (would leave runs/)",
+         _demo_scene_change(name="../../elsewhere"), E.InvalidInputError),
     Case("simulation", "scene file that is not UTF-8", _scene_not_utf8, E.InvalidInputError),
     Case("frames", "`Frame.select([10])` on 3 particles", _select_out_of_range, E.InvalidInputError),
     Case("frames", "`read_frame(..., box=\"cube\")`", _box_word, E.InvalidInputError),
@@ -515,9 +504,10 @@ CASES = [
     Case("tables", "`read_frame(DataFrame, radiuss=2.0)` (a typo: was silently ignored)", _dataframe_typo_option,
          E.InvalidInputError),
     Case("GSD", "`read_frame(\"t.gsd\", radiuss=2.0)`", _gsd_unknown_option, E.InvalidInputError),
-    Case("simulation", "`output.gsd = \"log.gsd\"` (the log's file)", _output_same_file, E.InvalidInputError),
-    Case("simulation", "`output.gsd = \"restart.gsd\"` (HOOMD's restart file)", _output_reserved,
-         E.InvalidInputError),
+    Case("simulation", "`output.gsd = \"log.gsd\"` (the log's file)",
+         _demo_scene_change(**{"output.gsd": "log.gsd"}), E.InvalidInputError),
+    Case("simulation", "`output.gsd = \"restart.gsd\"` (HOOMD's restart file)",
+         _demo_scene_change(**{"output.gsd": "restart.gsd"}), E.InvalidInputError),
 ]
 
 
